@@ -1,0 +1,164 @@
+//! Consumes the parsed command line and produces the command's effect and
+//! its terminal output: progress bar, summary line, scene list.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::run;
+use crate::scene::{self, Scene};
+
+/// sparsph: SPH fluids for sparse scenes, with a spatial hash of occupied
+/// cells only.
+#[derive(Debug, Parser)]
+#[command(version, about, long_about = None)]
+pub struct Args {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a scene and write its frames as VTK files (.vtu + .pvd).
+    #[command(after_help = "Examples:\n  \
+        sparsph run                                  # the built-in dam break, into out/dam_break\n  \
+        sparsph run scenes/drop.toml --out out/drop\n  \
+        sparsph run --set h=0.025 --frames 40 --threads 2")]
+    Run(RunArgs),
+    /// List the built-in scenes and the scene files in scenes/.
+    Scenes {
+        /// Folder to look for scene files in.
+        #[arg(long, default_value = "scenes")]
+        dir: PathBuf,
+    },
+}
+
+/// Arguments of `sparsph run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// A scene file, or the name of a built-in scene (default: dam_break).
+    pub scene: Option<String>,
+    /// Output folder (default: out/NAME, NAME being the scene's name).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Number of frames, frame 0 (the initial state) included.
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Steps between frames.
+    #[arg(long)]
+    pub steps_per_frame: Option<u32>,
+    /// Override a scene key, e.g. `--set h=0.025` or `--set domain.max=[2,1,1]`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Runs the command.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        Command::Run(run_args) => run_scene(run_args),
+        Command::Scenes { dir } => list_scenes(&dir),
+    }
+}
+
+/// Loads a scene argument: an existing file, else a built-in name.
+pub fn load_scene(scene: Option<&str>, overrides: &[String]) -> anyhow::Result<Scene> {
+    Ok(match scene {
+        None => Scene::built_in("dam_break", overrides)?,
+        Some(s) if Path::new(s).exists() || s.ends_with(".toml") => {
+            Scene::from_file(Path::new(s), overrides)?
+        }
+        Some(name) => Scene::built_in(name, overrides)?,
+    })
+}
+
+fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        anyhow::ensure!(t >= 1, "`--threads` must be at least 1, got {t}");
+        builder = builder.num_threads(t);
+    }
+    builder.build().context("cannot start the worker threads")
+}
+
+fn run_scene(args: RunArgs) -> anyhow::Result<()> {
+    let mut overrides = args.set.clone();
+    if let Some(f) = args.frames {
+        overrides.push(format!("frames={f}"));
+    }
+    if let Some(s) = args.steps_per_frame {
+        overrides.push(format!("steps_per_frame={s}"));
+    }
+    let scene = load_scene(args.scene.as_deref(), &overrides)?;
+    let out = args
+        .out
+        .unwrap_or_else(|| Path::new("out").join(&scene.name));
+    let pool = thread_pool(args.threads)?;
+
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = ProgressBar::new(scene.frames as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} frame {pos}/{len} {msg} [{elapsed} < {eta}]")
+                .expect("a valid template"),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let summary = pool.install(|| {
+        run::run(&scene, &out, |frame, sim| {
+            bar.set_position(frame as u64 + 1);
+            bar.set_message(format!("t = {:.4} s", sim.time()));
+        })
+    });
+    bar.finish_and_clear();
+    let summary = summary?;
+    let removed = if summary.removed > 0 {
+        format!(" ({} removed through open sides)", summary.removed)
+    } else {
+        String::new()
+    };
+    println!(
+        "{}: {} particles{removed}, {} steps, {} frames in {:.2} s wall ({:.2} s stepping), \
+         {:.3e} particle-steps/s, {} threads -> {}",
+        scene.name,
+        summary.initial_particles,
+        summary.steps,
+        summary.frames,
+        summary.wall.as_secs_f64(),
+        summary.stepping.as_secs_f64(),
+        summary.particle_steps_per_second(),
+        pool.current_num_threads(),
+        summary.pvd.display(),
+    );
+    Ok(())
+}
+
+fn list_scenes(dir: &Path) -> anyhow::Result<()> {
+    for (name, text) in scene::BUILT_IN {
+        let s = Scene::parse(text, name, name, &[])?;
+        println!("{name:<16} built-in   {}", s.description);
+    }
+    let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
+        Ok(entries) => entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect(),
+        Err(_) => Vec::new(),
+    };
+    files.sort();
+    for path in files {
+        match Scene::from_file(&path, &[]) {
+            Ok(s) => println!("{:<16} {}   {}", s.name, path.display(), s.description),
+            Err(e) => println!("{:<16} {}   invalid: {e}", "?", path.display()),
+        }
+    }
+    Ok(())
+}

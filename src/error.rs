@@ -1,0 +1,99 @@
+//! Consumes failures from every stage at the library boundary and produces one
+//! typed [`Error`] whose `Display` names the file, the key and the rule.
+
+use std::path::PathBuf;
+
+/// Every way a library call can fail. The CLI prints it as `sparsph: {err:#}`
+/// and exits with code 2.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A scene file (or a `--set` override) broke a rule; nothing was written.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder that could not be read or written.
+        path: PathBuf,
+        /// What the operating system said.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A VTK file could not be encoded or decoded.
+    #[error("{}: {message}", path.display())]
+    Vtk {
+        /// The VTK file concerned.
+        path: PathBuf,
+        /// What went wrong, in words.
+        message: String,
+    },
+
+    /// A particle's cell lies outside the range the Morton key can hold.
+    #[error(
+        "particle {id} at {axis} = {coordinate} m lies in cell {cell}, outside the Morton range \
+         [{min}, {max}] of the spatial hash"
+    )]
+    OutOfMortonRange {
+        /// Stable id of the particle.
+        id: u32,
+        /// `x`, `y` or `z`.
+        axis: char,
+        /// The coordinate (m).
+        coordinate: f64,
+        /// The integer cell coordinate it falls in.
+        cell: i64,
+        /// Smallest representable cell coordinate.
+        min: i64,
+        /// Largest representable cell coordinate.
+        max: i64,
+    },
+
+    /// The state became non-finite: the run stopped after the last good frame.
+    #[error(
+        "the simulation blew up at step {step} (t = {time} s): particle {id} has {quantity} = \
+         {value}; the last good frame was kept"
+    )]
+    BlowUp {
+        /// The step after which the check failed.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// Stable id of the first offending particle.
+        id: u32,
+        /// Which field went wrong: `position`, `velocity` or `density`.
+        quantity: &'static str,
+        /// The offending value, printed.
+        value: String,
+    },
+
+    /// A command-line request that the library cannot honour.
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// A scene that breaks a rule, with where it was read from.
+#[derive(Debug, thiserror::Error)]
+#[error("{origin}{}: {message}", location.map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default())]
+pub struct SceneError {
+    /// The file name, or `built-in scene` / `--set` for other sources.
+    pub origin: String,
+    /// Line and column (1-based) of the offending key, where known.
+    pub location: Option<(usize, usize)>,
+    /// The rule, naming the key and the value: "`h` must be > 0, got -0.05".
+    pub message: String,
+}
+
+impl Error {
+    /// Wraps an I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}
+
+/// Shorthand for results of the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

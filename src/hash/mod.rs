@@ -1,0 +1,222 @@
+//! Consumes particle positions and produces the spatial hash: every particle's
+//! cell key, the particles sorted by key, and a table from each occupied cell
+//! to its contiguous particle range.
+//!
+//! Only occupied cells exist anywhere in this module: memory follows the
+//! particle count, never the volume of the domain.
+
+pub mod morton;
+pub mod sort;
+pub mod table;
+
+use glam::{DVec3, I64Vec3};
+use rayon::prelude::*;
+
+use crate::particles::{Particles, PermuteScratch};
+use sort::KeySorter;
+use table::{CellTable, TableConfig};
+
+/// Cell sides are the interaction radius times `1 + CELL_MARGIN`. The
+/// margin (about 1e-6) exceeds every rounding in the cell coordinate (`f64`,
+/// about 1e-16 relative) and in the `f32` distance test (about 1e-7
+/// relative), so two particles that the distance test accepts are never two
+/// cells apart.
+pub const CELL_MARGIN: f64 = 1.0 / (1u64 << 20) as f64;
+
+/// Which cells a particle's neighbours are searched in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+pub enum CellSize {
+    /// Cells of side `h`; neighbours lie in the 27 cells around a particle's.
+    #[default]
+    #[serde(rename = "h")]
+    H,
+    /// Cells of side `2h`; neighbours lie in the 8 cells of the 2x2x2 block
+    /// on the side of the cell's centre where the particle is.
+    #[serde(rename = "2h")]
+    TwoH,
+}
+
+impl CellSize {
+    /// Cell side over interaction radius.
+    pub fn factor(self) -> f64 {
+        match self {
+            CellSize::H => 1.0,
+            CellSize::TwoH => 2.0,
+        }
+    }
+}
+
+/// Where the cells are and how big they are.
+///
+/// A position `x` lies in cell `floor((x - anchor) / cell_side)`. The anchor
+/// is the centre of the domain, so a domain of up to `2^21` cells per axis
+/// fits the Morton range wherever it sits in space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellGeometry {
+    /// The point where cell `(0, 0, 0)` begins (m).
+    pub anchor: DVec3,
+    /// Interaction radius `h` (m).
+    pub radius: f64,
+    /// Side of a cell (m): `radius * factor * (1 + CELL_MARGIN)`.
+    pub cell_side: f64,
+    /// Which stencil the cells serve.
+    pub cell_size: CellSize,
+    inverse_side: f64,
+}
+
+impl CellGeometry {
+    /// Cells for interaction radius `radius`, anchored at `anchor`.
+    pub fn new(anchor: DVec3, radius: f64, cell_size: CellSize) -> Self {
+        let cell_side = radius * cell_size.factor() * (1.0 + CELL_MARGIN);
+        CellGeometry {
+            anchor,
+            radius,
+            cell_side,
+            cell_size,
+            inverse_side: 1.0 / cell_side,
+        }
+    }
+
+    /// Position in cell units relative to the anchor.
+    #[inline]
+    pub fn scaled(&self, x: DVec3) -> DVec3 {
+        (x - self.anchor) * self.inverse_side
+    }
+
+    /// The integer cell of `x`, not clamped: may lie outside the Morton range.
+    #[inline]
+    pub fn cell_of(&self, x: DVec3) -> I64Vec3 {
+        self.scaled(x).floor().as_i64vec3()
+    }
+
+    /// The Morton key of the cell of `x`. Cells outside the Morton range
+    /// less its outermost ring (only non-finite or escaped positions: scenes
+    /// are checked at load) are clamped to that ring, so that every cell's 27
+    /// neighbours have keys and no position aliases a distant cell.
+    #[inline]
+    pub fn key_of(&self, x: DVec3) -> u64 {
+        let c = self.cell_of(x).clamp(
+            I64Vec3::splat(morton::MIN_CELL + 1),
+            I64Vec3::splat(morton::MAX_CELL - 1),
+        );
+        morton::encode_unchecked(c)
+    }
+
+    /// Checks that the box `[min, max]` plus one ring of cells lies in the
+    /// Morton range; on failure returns the axis (0..3), the offending
+    /// coordinate and its cell.
+    pub fn check_box(&self, min: DVec3, max: DVec3) -> Result<(), (usize, f64, i64)> {
+        for corner in [min, max] {
+            let c = self.cell_of(corner);
+            for axis in 0..3 {
+                if c[axis] - 1 < morton::MIN_CELL || c[axis] + 1 > morton::MAX_CELL {
+                    return Err((axis, corner[axis], c[axis]));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The spatial hash of one set of positions.
+///
+/// After [`SpatialHash::sort`] and [`SpatialHash::build`]:
+/// `keys[i]` is the cell key of particle `i`, `keys` is sorted, and cell `c`
+/// (in Morton order) has key `cells[c]` and particles
+/// `starts[c]..starts[c + 1]`; `table.find(cells[c])` returns that range.
+#[derive(Clone, Debug)]
+pub struct SpatialHash {
+    /// Cell placement and size.
+    pub geometry: CellGeometry,
+    keys: Vec<u64>,
+    cells: Vec<u64>,
+    starts: Vec<u32>,
+    table: CellTable,
+    sorter: KeySorter,
+    order: Vec<u32>,
+    scratch: PermuteScratch,
+}
+
+impl SpatialHash {
+    /// An empty hash with the given cells and table configuration.
+    pub fn new(geometry: CellGeometry, config: TableConfig) -> Self {
+        SpatialHash {
+            geometry,
+            keys: Vec::new(),
+            cells: Vec::new(),
+            starts: vec![0],
+            table: CellTable::new(config),
+            sorter: KeySorter::default(),
+            order: Vec::new(),
+            scratch: PermuteScratch::default(),
+        }
+    }
+
+    /// Stage 1: computes every particle's cell key and reorders the
+    /// particles (all fields, through [`Particles::permute`]) into key order.
+    /// Returns whether the order changed.
+    pub fn sort(&mut self, particles: &mut Particles) -> bool {
+        let geometry = self.geometry;
+        self.keys.resize(particles.len(), 0);
+        self.keys
+            .par_iter_mut()
+            .zip(particles.position.par_iter())
+            .with_min_len(4096)
+            .for_each(|(k, &x)| *k = geometry.key_of(x));
+        let moved = self.sorter.sort(&mut self.keys, &mut self.order);
+        if moved {
+            particles.permute(&self.order, &mut self.scratch);
+        }
+        moved
+    }
+
+    /// Stage 2: finds the runs of equal keys and stores each occupied cell
+    /// in the table. Requires [`SpatialHash::sort`] on the same positions.
+    pub fn build(&mut self) {
+        debug_assert!(self.keys.is_sorted(), "build needs sorted keys");
+        self.cells.clear();
+        self.starts.clear();
+        for (i, &k) in self.keys.iter().enumerate() {
+            if self.cells.last() != Some(&k) {
+                self.cells.push(k);
+                self.starts.push(i as u32);
+            }
+        }
+        self.starts.push(self.keys.len() as u32);
+        let entries = self
+            .cells
+            .iter()
+            .zip(self.starts.windows(2))
+            .map(|(&k, w)| (k, w[0], w[1]));
+        self.table.rebuild(self.cells.len(), entries);
+    }
+
+    /// Cell key of every particle, in particle order (sorted).
+    pub fn keys(&self) -> &[u64] {
+        &self.keys
+    }
+
+    /// Keys of the occupied cells, in Morton order.
+    pub fn cells(&self) -> &[u64] {
+        &self.cells
+    }
+
+    /// `starts[c]..starts[c + 1]` are the particles of cell `c`.
+    pub fn starts(&self) -> &[u32] {
+        &self.starts
+    }
+
+    /// The table of occupied cells.
+    pub fn table(&self) -> &CellTable {
+        &self.table
+    }
+
+    /// Bytes held by the hash and its buffers.
+    pub fn allocated_bytes(&self) -> usize {
+        (self.keys.capacity() + self.cells.capacity()) * size_of::<u64>()
+            + (self.starts.capacity() + self.order.capacity()) * size_of::<u32>()
+            + self.table.allocated_bytes()
+            + self.sorter.allocated_bytes()
+            + self.scratch.allocated_bytes()
+    }
+}

@@ -1,0 +1,231 @@
+//! Consumes the time and file name of each frame as it is written and produces a ParaView `.pvd`
+//! collection listing them, rewritten atomically after every frame; reads such a file back.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::io::vtk::{escape_attribute, parse_tag};
+use crate::io::write_atomic;
+
+/// A ParaView `.pvd` collection: the folder, the collection's file name, and one entry
+/// (time, file name relative to the folder) per frame written so far.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    dir: PathBuf,
+    pvd_name: String,
+    entries: Vec<(f64, String)>,
+}
+
+impl Series {
+    /// An empty collection that will be written to `dir/pvd_name`; nothing is written yet.
+    pub fn new(dir: &Path, pvd_name: &str) -> Self {
+        Series {
+            dir: dir.to_path_buf(),
+            pvd_name: pvd_name.to_string(),
+            entries: Vec::new(),
+        }
+    }
+
+    /// The path of the `.pvd` file.
+    pub fn path(&self) -> PathBuf {
+        self.dir.join(&self.pvd_name)
+    }
+
+    /// Appends the frame `file_name` (relative to the folder) at `time` (s) and rewrites the
+    /// `.pvd` atomically, so that it always lists exactly the frames written so far.
+    ///
+    /// Times are written with full `f64` round-trip precision. If the rewrite fails the entry is
+    /// dropped again, so [`entries`](Series::entries) keeps matching the file. A non-finite time
+    /// is an [`Error::Vtk`]; a failed write an [`Error::Io`].
+    pub fn push(&mut self, time: f64, file_name: &str) -> Result<()> {
+        let path = self.path();
+        if !time.is_finite() {
+            return Err(Error::Vtk {
+                path,
+                message: format!("frame `{file_name}` has the non-finite time {time}"),
+            });
+        }
+        self.entries.push((time, file_name.to_string()));
+        let written = write_atomic(&path, |out| out.write_all(self.to_xml().as_bytes()));
+        if written.is_err() {
+            self.entries.pop();
+        }
+        written
+    }
+
+    /// The frames listed so far: (time in s, file name relative to the folder), in push order.
+    pub fn entries(&self) -> &[(f64, String)] {
+        &self.entries
+    }
+
+    /// Parses an existing `.pvd` file: every `<DataSet timestep=".." file=".."/>` element in
+    /// order. The folder of the returned series is that of `path`.
+    ///
+    /// Fails with [`Error::Io`] when the file cannot be read and with [`Error::Vtk`] (naming
+    /// the file) when it is not such a collection.
+    pub fn read(path: &Path) -> Result<Series> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let entries = parse_collection(&text).map_err(|message| Error::Vtk {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        let pvd_name = path
+            .file_name()
+            .map(|name| name.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        Ok(Series {
+            dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            pvd_name,
+            entries,
+        })
+    }
+
+    fn to_xml(&self) -> String {
+        let mut xml = String::from(
+            "<?xml version=\"1.0\"?>\n\
+             <VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  \
+             <Collection>\n",
+        );
+        for (time, file) in &self.entries {
+            xml.push_str(&format!(
+                "    <DataSet timestep=\"{time}\" group=\"\" part=\"0\" file=\"{}\"/>\n",
+                escape_attribute(file)
+            ));
+        }
+        xml.push_str("  </Collection>\n</VTKFile>\n");
+        xml
+    }
+}
+
+fn parse_collection(text: &str) -> std::result::Result<Vec<(f64, String)>, String> {
+    if !text.contains("<Collection") {
+        return Err("not a ParaView collection: no <Collection> element".to_string());
+    }
+    let mut entries = Vec::new();
+    let mut rest = text;
+    while let Some(at) = rest.find("<DataSet") {
+        let tag = parse_tag(&rest[at + "<DataSet".len()..])?;
+        let get = |key: &str| tag.get(key);
+        let number = entries.len() + 1;
+        let file = get("file").ok_or_else(|| format!("DataSet {number} has no file"))?;
+        let timestep = get("timestep")
+            .ok_or_else(|| format!("DataSet {number} (`{file}`) has no timestep"))?;
+        let time = timestep.trim().parse::<f64>().map_err(|_| {
+            format!("DataSet {number} (`{file}`) has timestep=\"{timestep}\", not a number")
+        })?;
+        entries.push((time, file.to_string()));
+        rest = tag.after;
+    }
+    Ok(entries)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pvd_lists_every_pushed_frame_with_its_time_and_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut series = Series::new(dir.path(), "run.pvd");
+        let times = [0.0, 0.1 + 0.2, 1e-7, 12_345.678_901_234_567, 1e300, 5e-324];
+        for (i, time) in times.into_iter().enumerate() {
+            series.push(time, &format!("frame_{i:04}.vtu")).unwrap();
+            let on_disk = Series::read(&series.path()).unwrap();
+            assert_eq!(on_disk, series, "after push {i}");
+        }
+        let text = std::fs::read_to_string(dir.path().join("run.pvd")).unwrap();
+        assert!(text.starts_with(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" \
+             byte_order=\"LittleEndian\">\n  <Collection>\n"
+        ));
+        assert!(text.contains(
+            "    <DataSet timestep=\"0.30000000000000004\" group=\"\" part=\"0\" \
+             file=\"frame_0001.vtu\"/>\n"
+        ));
+        assert_eq!(text.matches("<DataSet ").count(), times.len());
+        let read = Series::read(&dir.path().join("run.pvd")).unwrap();
+        assert_eq!(read.entries().len(), times.len());
+        for (i, ((time, file), want)) in read.entries().iter().zip(times).enumerate() {
+            assert_eq!(time.to_bits(), want.to_bits());
+            assert_eq!(*file, format!("frame_{i:04}.vtu"));
+        }
+        assert!(
+            std::fs::read_dir(dir.path()).unwrap().all(|e| !e
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .ends_with(".tmp"))
+        );
+    }
+
+    #[test]
+    fn file_names_with_xml_special_characters_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut series = Series::new(dir.path(), "odd.pvd");
+        series.push(1.0, "a&b <\"c\">.vtu").unwrap();
+        assert_eq!(Series::read(&series.path()).unwrap(), series);
+    }
+
+    #[test]
+    fn push_into_a_missing_folder_is_an_io_error_and_lists_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let folder = dir.path().join("missing");
+        let mut series = Series::new(&folder, "run.pvd");
+        let err = series.push(0.0, "frame_0000.vtu").unwrap_err();
+        assert!(
+            matches!(&err, Error::Io { path, .. } if *path == folder.join("run.pvd")),
+            "got {err:?}"
+        );
+        assert!(series.entries().is_empty());
+    }
+
+    #[test]
+    fn non_finite_time_is_rejected_and_not_listed() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut series = Series::new(dir.path(), "run.pvd");
+        let err = series.push(f64::NAN, "frame_0000.vtu").unwrap_err();
+        assert!(matches!(err, Error::Vtk { .. }), "got {err:?}");
+        assert!(series.entries().is_empty());
+        assert!(!series.path().exists());
+    }
+
+    #[test]
+    fn reading_a_missing_pvd_is_an_io_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("none.pvd");
+        let err = Series::read(&path).unwrap_err();
+        assert!(
+            matches!(&err, Error::Io { path: p, .. } if *p == path),
+            "got {err:?}"
+        );
+    }
+
+    #[test]
+    fn reading_a_malformed_pvd_is_a_vtk_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.pvd");
+        for text in [
+            "<VTKFile><Collection><DataSet timestep=\"soon\" file=\"a.vtu\"/></Collection></VTKFile>",
+            "<VTKFile><Collection><DataSet file=\"a.vtu\"/></Collection></VTKFile>",
+            "<VTKFile><Collection><DataSet timestep=\"1\"/></Collection></VTKFile>",
+            "<VTKFile type=\"UnstructuredGrid\"></VTKFile>",
+        ] {
+            std::fs::write(&path, text).unwrap();
+            let err = Series::read(&path).unwrap_err();
+            assert!(
+                matches!(&err, Error::Vtk { path: p, .. } if *p == path),
+                "{text} gave {err:?}"
+            );
+            assert!(err.to_string().contains("bad.pvd"), "{err}");
+        }
+    }
+
+    #[test]
+    fn reading_a_pvd_keeps_its_folder_and_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut series = Series::new(dir.path(), "run.pvd");
+        series.push(0.5, "f.vtu").unwrap();
+        let read = Series::read(&dir.path().join("run.pvd")).unwrap();
+        assert_eq!(read.path(), dir.path().join("run.pvd"));
+    }
+}

@@ -1,0 +1,31 @@
+//! sparsph: a smoothed particle hydrodynamics simulator of sparse
+//! free-surface scenes, built around a spatial hash that stores only the
+//! occupied cells.
+//!
+//! The modules are the pipeline stages in data-flow order: a [`scene`] is
+//! validated and filled with [`particles`]; each step the [`hash`] sorts
+//! them by the Morton key of their cell and tables the occupied cells;
+//! [`neighbors`] serves each particle the candidate ranges around it;
+//! [`density`] and [`forces`] gather over them with the [`kernel`]s;
+//! [`integrate`] advances the leapfrog and applies the walls; [`sim`] runs
+//! those stages in order; [`io`] writes VTK frames, and [`run`] drives a
+//! whole run for the [`cli`].
+
+pub mod cli;
+pub mod density;
+pub mod error;
+pub mod forces;
+pub mod hash;
+pub mod integrate;
+pub mod io;
+pub mod kernel;
+pub mod neighbors;
+pub mod particles;
+pub mod run;
+pub mod scene;
+pub mod sim;
+
+pub use error::{Error, Result, SceneError};
+pub use particles::Particles;
+pub use scene::Scene;
+pub use sim::Simulation;

@@ -1,0 +1,176 @@
+//! Consumes the initial particle positions of a scene and produces the
+//! structure-of-arrays state that every later stage reads and writes.
+
+use glam::{DVec3, Vec3};
+
+/// The particle state as structure-of-arrays. All fields have the same
+/// length (checked by [`Particles::debug_check`]); index `i` of every field
+/// is the same particle. Stages reorder particles (to cell order) only
+/// through [`Particles::permute`], which moves every field together.
+///
+/// Positions are `f64`: 10 km from the origin an `f32` coordinate resolves
+/// only about 1 mm, 0.13 of a particle spacing at `h = 0.01`. Everything that
+/// depends only on differences of positions (velocities, forces, densities)
+/// is `f32`. `ARCHITECTURE.md` gives the measured cost of this choice.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Particles {
+    /// Position (m).
+    pub position: Vec<DVec3>,
+    /// Velocity at the current time (m/s).
+    pub velocity: Vec<Vec3>,
+    /// Leapfrog velocity half a step behind the position (m/s).
+    pub half_velocity: Vec<Vec3>,
+    /// Acceleration of the last force evaluation (m/s^2).
+    pub acceleration: Vec<Vec3>,
+    /// Density of the last density evaluation (kg/m^3).
+    pub density: Vec<f32>,
+    /// Stable id, the index at creation; survives every reordering.
+    pub id: Vec<u32>,
+}
+
+impl Particles {
+    /// Particles at rest at `positions`, with ids `0..n`.
+    pub fn at_rest(positions: Vec<DVec3>) -> Self {
+        Self::with_velocities(positions.iter().map(|_| Vec3::ZERO).collect(), positions)
+    }
+
+    /// Particles at `positions` moving with `velocities`, with ids `0..n`.
+    pub fn with_velocities(velocities: Vec<Vec3>, positions: Vec<DVec3>) -> Self {
+        let n = positions.len();
+        assert_eq!(velocities.len(), n);
+        assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
+        let p = Particles {
+            half_velocity: velocities.clone(),
+            velocity: velocities,
+            position: positions,
+            acceleration: vec![Vec3::ZERO; n],
+            density: vec![0.0; n],
+            id: (0..n as u32).collect(),
+        };
+        p.debug_check();
+        p
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// True when there is no particle.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Asserts (in debug builds) that every field has the same length.
+    #[inline]
+    pub fn debug_check(&self) {
+        let n = self.position.len();
+        debug_assert!(
+            self.velocity.len() == n
+                && self.half_velocity.len() == n
+                && self.acceleration.len() == n
+                && self.density.len() == n
+                && self.id.len() == n,
+            "particle fields differ in length"
+        );
+    }
+
+    /// Reorders every field so that new index `i` holds old particle
+    /// `order[i]`. `order` must be a permutation of `0..len`.
+    pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
+        self.debug_check();
+        assert_eq!(order.len(), self.len(), "permutation of the wrong length");
+        fn apply<T: Copy>(field: &mut Vec<T>, order: &[u32], buffer: &mut Vec<T>) {
+            buffer.clear();
+            buffer.extend(order.iter().map(|&o| field[o as usize]));
+            std::mem::swap(field, buffer);
+        }
+        apply(&mut self.position, order, &mut scratch.dvec3);
+        apply(&mut self.velocity, order, &mut scratch.vec3);
+        apply(&mut self.half_velocity, order, &mut scratch.vec3);
+        apply(&mut self.acceleration, order, &mut scratch.vec3);
+        apply(&mut self.density, order, &mut scratch.f32);
+        apply(&mut self.id, order, &mut scratch.u32);
+        self.debug_check();
+    }
+
+    /// Keeps only the particles for which `keep[i]` is true, in order.
+    pub fn retain(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.len());
+        fn filter<T: Copy>(field: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            field.retain(|_| *k.next().unwrap());
+        }
+        filter(&mut self.position, keep);
+        filter(&mut self.velocity, keep);
+        filter(&mut self.half_velocity, keep);
+        filter(&mut self.acceleration, keep);
+        filter(&mut self.density, keep);
+        filter(&mut self.id, keep);
+        self.debug_check();
+    }
+
+    /// Bytes held by the fields.
+    pub fn allocated_bytes(&self) -> usize {
+        self.position.capacity() * size_of::<DVec3>()
+            + (self.velocity.capacity() + self.half_velocity.capacity() + self.acceleration.capacity())
+                * size_of::<Vec3>()
+            + self.density.capacity() * size_of::<f32>()
+            + self.id.capacity() * size_of::<u32>()
+    }
+}
+
+/// Buffers that [`Particles::permute`] swaps with the fields, kept between
+/// steps so that reordering allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct PermuteScratch {
+    dvec3: Vec<DVec3>,
+    vec3: Vec<Vec3>,
+    f32: Vec<f32>,
+    u32: Vec<u32>,
+}
+
+impl PermuteScratch {
+    /// Bytes held by the buffers.
+    pub fn allocated_bytes(&self) -> usize {
+        self.dvec3.capacity() * size_of::<DVec3>()
+            + self.vec3.capacity() * size_of::<Vec3>()
+            + self.f32.capacity() * size_of::<f32>()
+            + self.u32.capacity() * size_of::<u32>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn permute_moves_every_field_together() {
+        let mut p = Particles::with_velocities(
+            (0..5).map(|i| Vec3::splat(i as f32)).collect(),
+            (0..5).map(|i| DVec3::splat(i as f64)).collect(),
+        );
+        p.density = vec![10.0, 11.0, 12.0, 13.0, 14.0];
+        p.acceleration = (0..5).map(|i| Vec3::splat(-(i as f32))).collect();
+        p.permute(&[3, 0, 4, 1, 2], &mut PermuteScratch::default());
+        for (slot, &id) in p.id.iter().enumerate() {
+            let f = id as f32;
+            assert_eq!(p.position[slot], DVec3::splat(id as f64));
+            assert_eq!(p.velocity[slot], Vec3::splat(f));
+            assert_eq!(p.half_velocity[slot], Vec3::splat(f));
+            assert_eq!(p.acceleration[slot], Vec3::splat(-f));
+            assert_eq!(p.density[slot], 10.0 + f);
+        }
+        assert_eq!(p.id, [3, 0, 4, 1, 2]);
+    }
+
+    #[test]
+    fn retain_drops_the_same_particle_from_every_field() {
+        let mut p = Particles::at_rest((0..4).map(|i| DVec3::splat(i as f64)).collect());
+        p.density = vec![1.0, 2.0, 3.0, 4.0];
+        p.retain(&[true, false, true, false]);
+        assert_eq!(p.id, [0, 2]);
+        assert_eq!(p.density, [1.0, 3.0]);
+        assert_eq!(p.position, [DVec3::ZERO, DVec3::splat(2.0)]);
+    }
+}

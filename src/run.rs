@@ -1,0 +1,121 @@
+//! Consumes a validated scene and an output folder and produces a whole run:
+//! the simulation advanced frame by frame, each frame written as a `.vtu`
+//! and listed in the folder's `.pvd`.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use crate::error::{Error, Result};
+use crate::io::series::Series;
+use crate::io::vtk::{Frame, write_vtu};
+use crate::scene::Scene;
+use crate::sim::Simulation;
+
+/// What a finished run did.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    /// Particles at the start.
+    pub initial_particles: usize,
+    /// Particles at the end.
+    pub particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Frames written.
+    pub frames: u32,
+    /// Particles removed through open sides.
+    pub removed: u64,
+    /// Wall time of the whole run, output included.
+    pub wall: Duration,
+    /// Wall time spent in simulation steps only.
+    pub stepping: Duration,
+    /// Sum over steps of the particles stepped.
+    pub particle_steps: u64,
+    /// The `.pvd` file written.
+    pub pvd: PathBuf,
+}
+
+impl RunSummary {
+    /// Particle-steps per second of wall time, output included.
+    pub fn particle_steps_per_second(&self) -> f64 {
+        self.particle_steps as f64 / self.wall.as_secs_f64().max(1e-12)
+    }
+}
+
+/// The file name of frame `frame` of a scene called `name`.
+pub fn frame_file_name(name: &str, frame: u32) -> String {
+    format!("{name}_{frame:04}.vtu")
+}
+
+/// Runs `scene` and writes its frames into `out`, calling `on_frame(frame,
+/// sim)` after each frame is written. The folder is created when missing.
+///
+/// A state that turns non-finite stops the run with [`Error::BlowUp`]
+/// before the bad frame is written, so every frame on disk is good.
+pub fn run(
+    scene: &Scene,
+    out: &Path,
+    mut on_frame: impl FnMut(u32, &Simulation),
+) -> Result<RunSummary> {
+    let started = Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let mut sim = Simulation::new(scene);
+    let initial_particles = sim.particles().len();
+    let mut series = Series::new(out, &format!("{}.pvd", scene.name));
+    let mut stepping = Duration::ZERO;
+    let mut particle_steps = 0u64;
+    for frame in 0..scene.frames {
+        if frame > 0 {
+            let steps = scene.frame_step(frame) - scene.frame_step(frame - 1);
+            let t = Instant::now();
+            for _ in 0..steps {
+                particle_steps += sim.particles().len() as u64;
+                sim.step();
+            }
+            sim.refresh_density();
+            stepping += t.elapsed();
+        }
+        sim.check_finite()?;
+        write_frame(&sim, out, &scene.name, frame, &mut series)?;
+        on_frame(frame, &sim);
+    }
+    Ok(RunSummary {
+        initial_particles,
+        particles: sim.particles().len(),
+        steps: sim.steps(),
+        frames: scene.frames,
+        removed: sim.removed(),
+        wall: started.elapsed(),
+        stepping,
+        particle_steps,
+        pvd: out.join(format!("{}.pvd", scene.name)),
+    })
+}
+
+/// Writes the current state as frame `frame` and lists it in `series`.
+fn write_frame(
+    sim: &Simulation,
+    out: &Path,
+    name: &str,
+    frame: u32,
+    series: &mut Series,
+) -> Result<()> {
+    let p = sim.particles();
+    let file = frame_file_name(name, frame);
+    let fields = [
+        ("step", sim.steps() as f64),
+        ("removed_particles", sim.removed() as f64),
+        ("particle_mass", sim.mass() as f64),
+    ];
+    write_vtu(
+        &out.join(&file),
+        &Frame {
+            time: sim.time(),
+            positions: &p.position,
+            velocities: &p.velocity,
+            densities: &p.density,
+            ids: &p.id,
+            field_data: &fields,
+        },
+    )?;
+    series.push(sim.time(), &file)
+}

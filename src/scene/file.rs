@@ -1,0 +1,145 @@
+//! Consumes the text of a scene file and produces its serde mirror: every key
+//! as written, with its position in the file, before any rule is checked.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::hash::CellSize;
+use crate::hash::table::{HashFunction, Probing};
+
+/// A value with the byte range it was read from.
+pub type S<T> = Spanned<T>;
+
+/// The top level of a scene file. Every key is optional; `scenes/README.md`
+/// documents each with its unit and default.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub name: Option<S<String>>,
+    pub description: Option<S<String>>,
+    pub model: Option<S<ModelName>>,
+    pub h: Option<S<f64>>,
+    pub dt: Option<S<f64>>,
+    pub rho0: Option<S<f64>>,
+    pub k: Option<S<f64>>,
+    pub mu: Option<S<f64>>,
+    pub mass: Option<S<f64>>,
+    pub gravity: Option<S<[f64; 3]>>,
+    pub restitution: Option<S<f64>>,
+    pub spacing: Option<S<f64>>,
+    pub lattice: Option<S<LatticeName>>,
+    pub cell_size: Option<S<CellSize>>,
+    pub frames: Option<S<i64>>,
+    pub steps_per_frame: Option<S<i64>>,
+    pub domain: Option<S<DomainFile>>,
+    pub hash: Option<S<HashFile>>,
+    #[serde(default)]
+    pub body: Vec<S<BodyFile>>,
+}
+
+/// The physics model.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelName {
+    /// The classic course model (`../shared/reference/course-model.md`).
+    Course,
+}
+
+/// How lattice coordinates are generated.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LatticeName {
+    /// `x += spacing` accumulated in `f32` from the domain's minimum corner,
+    /// as the course code does (it decides the particle count at small `h`).
+    Course,
+    /// `min + i * spacing` in `f64`: exact at any distance from the origin.
+    Exact,
+}
+
+/// `[domain]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainFile {
+    pub min: Option<S<[f64; 3]>>,
+    pub max: Option<S<[f64; 3]>>,
+    pub walls: Option<S<WallsFile>>,
+}
+
+/// One rule for every side, or a table of sides.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum WallsFile {
+    All(WallName),
+    Sides(SidesFile),
+}
+
+/// `[domain.walls]`: a rule per side; `default` for the sides not named.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SidesFile {
+    pub default: Option<WallName>,
+    pub x_min: Option<WallName>,
+    pub x_max: Option<WallName>,
+    pub y_min: Option<WallName>,
+    pub y_max: Option<WallName>,
+    pub z_min: Option<WallName>,
+    pub z_max: Option<WallName>,
+}
+
+/// What a side of the domain does to a particle that crosses it.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum WallName {
+    /// The course's damped reflection.
+    Reflect,
+    /// The particle leaves the simulation and is counted.
+    Open,
+}
+
+/// `[hash]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HashFile {
+    pub function: Option<HashFunction>,
+    pub probing: Option<Probing>,
+    pub max_load: Option<S<f64>>,
+}
+
+/// One `[[body]]`: the keys of every shape; the validation checks that the
+/// shape's own keys are present and no other shape's.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyFile {
+    pub shape: S<ShapeName>,
+    pub min: Option<S<[f64; 3]>>,
+    pub max: Option<S<[f64; 3]>>,
+    pub center: Option<S<[f64; 3]>>,
+    pub radius: Option<S<f64>>,
+    pub axis: Option<S<AxisName>>,
+    pub length: Option<S<f64>>,
+    pub velocity: Option<S<[f64; 3]>>,
+}
+
+/// The shape of a fluid body.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeName {
+    /// Axis-aligned box `min <= x < max`.
+    Box,
+    /// Ball `|x - center| < radius`.
+    Sphere,
+    /// Cylinder along `axis` through `center`, `radius` and total `length`.
+    Cylinder,
+}
+
+/// A coordinate axis.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum AxisName {
+    /// x
+    X,
+    /// y
+    Y,
+    /// z
+    Z,
+}

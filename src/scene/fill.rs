@@ -1,0 +1,135 @@
+//! Consumes a validated scene's bodies and lattice rule and produces the
+//! initial particle positions and velocities, in the course's loop order
+//! (x outermost, then y, then z), body by body.
+
+use glam::{DVec3, Vec3};
+
+use super::{Lattice, Scene};
+
+/// The most particles a scene may create (ids are `u32`; each particle
+/// costs about 100 bytes of state and hash).
+pub const MAX_PARTICLES: usize = 1 << 30;
+
+/// Positions and velocities of the particles a scene starts with.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct InitialState {
+    /// Positions (m), in creation order (which becomes the particle id).
+    pub positions: Vec<DVec3>,
+    /// Velocities (m/s).
+    pub velocities: Vec<Vec3>,
+}
+
+/// Why a body could not be filled.
+#[derive(Debug)]
+pub struct FillError {
+    /// Index of the offending body.
+    pub body: usize,
+    /// The rule it broke.
+    pub message: String,
+}
+
+/// The lattice coordinates along `axis` that lie in `[lo, hi]`.
+fn axis_coordinates(scene: &Scene, axis: usize, lo: f64, hi: f64) -> Vec<f64> {
+    let (dmin, dmax, s) = (scene.domain.min[axis], scene.domain.max[axis], scene.spacing);
+    match scene.lattice {
+        Lattice::Course => {
+            // The course code: `for (float x = min; x < max; x += hh)`.
+            let (mut x, end, step) = (dmin as f32, dmax as f32, s as f32);
+            let mut out = Vec::new();
+            while x < end {
+                let xf = x as f64;
+                if xf >= lo && xf <= hi {
+                    out.push(xf);
+                }
+                x += step;
+            }
+            out
+        }
+        Lattice::Exact => {
+            let first = ((lo - dmin) / s).floor().max(0.0) as u64;
+            let last = ((hi - dmin) / s).ceil().max(0.0) as u64;
+            (first..=last)
+                .map(|i| dmin + i as f64 * s)
+                .filter(|&x| x >= lo && x <= hi && x < dmax)
+                .collect()
+        }
+    }
+}
+
+/// Calls `visit(body, point)` for every lattice point of every body, in
+/// creation order; stops at the first error.
+fn walk(
+    scene: &Scene,
+    mut visit: impl FnMut(usize, DVec3) -> Result<(), FillError>,
+) -> Result<(), FillError> {
+    for (b, body) in scene.bodies.iter().enumerate() {
+        let (lo, hi) = body.shape.bounds();
+        let [xs, ys, zs] = [0, 1, 2].map(|a| axis_coordinates(scene, a, lo[a], hi[a]));
+        for &x in &xs {
+            for &y in &ys {
+                for &z in &zs {
+                    let p = DVec3::new(x, y, z);
+                    if body.shape.contains(p) {
+                        visit(b, p)?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks the bodies: the estimated particle count fits, bodies do not
+/// overlap, and each produces at least one particle.
+pub fn check(scene: &Scene) -> Result<(), FillError> {
+    let estimate: f64 = scene
+        .bodies
+        .iter()
+        .map(|b| b.shape.volume() / scene.spacing.powi(3))
+        .sum();
+    if estimate > MAX_PARTICLES as f64 {
+        return Err(FillError {
+            body: 0,
+            message: format!(
+                "the bodies would hold about {estimate:.3e} particles at spacing {} m, more than \
+                 the limit of {MAX_PARTICLES} (about {:.0} GiB of memory); use a larger `h` or \
+                 `spacing`",
+                scene.spacing,
+                estimate * 100.0 / (1u64 << 30) as f64
+            ),
+        });
+    }
+    let mut counts = vec![0usize; scene.bodies.len()];
+    walk(scene, |b, p| {
+        if let Some(other) = scene.bodies[..b].iter().position(|o| o.shape.contains(p)) {
+            return Err(FillError {
+                body: b,
+                message: format!("body {b} overlaps body {other} (both contain {p})"),
+            });
+        }
+        counts[b] += 1;
+        Ok(())
+    })?;
+    if let Some(b) = counts.iter().position(|&c| c == 0) {
+        return Err(FillError {
+            body: b,
+            message: format!(
+                "body {b} contains no lattice point at spacing {} m, so no particle: make it \
+                 larger or the spacing smaller",
+                scene.spacing
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Fills every body with particles.
+pub fn fill(scene: &Scene) -> Result<InitialState, FillError> {
+    let mut state = InitialState::default();
+    walk(scene, |b, p| {
+        state.positions.push(p);
+        state.velocities.push(scene.bodies[b].velocity.as_vec3());
+        Ok(())
+    })?;
+    Ok(state)
+}

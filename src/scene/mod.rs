@@ -1,0 +1,647 @@
+//! Consumes a scene (a TOML file, a built-in name, `--set` overrides) and
+//! produces a validated [`Scene`] with its derived quantities, and from it
+//! the initial particles.
+//!
+//! Loading has two stages: the text is deserialized into a serde mirror
+//! (`file.rs`, unknown keys refused), then every rule is checked once while
+//! the mirror is turned into a [`Scene`]. Errors name the file, line, column
+//! and key.
+
+mod file;
+mod fill;
+mod overrides;
+
+use std::ops::Range;
+use std::path::Path;
+
+use glam::DVec3;
+use serde::Deserialize;
+
+pub use crate::hash::CellSize;
+use crate::error::SceneError;
+use crate::hash::CellGeometry;
+use crate::hash::morton;
+use crate::hash::table::{MAX_LOAD_LIMIT, TableConfig};
+use file::{
+    AxisName, BodyFile, DomainFile, LatticeName, ModelName, S, SceneFile, ShapeName, WallName,
+    WallsFile,
+};
+pub use fill::InitialState;
+
+/// The scene that `sparsph run` runs when given none: the course dam break.
+pub const DAM_BREAK: &str = include_str!("../../scenes/dam_break.toml");
+/// The course's second scene: a sphere of water in the middle of the box.
+pub const DROP: &str = include_str!("../../scenes/drop.toml");
+
+/// Built-in scenes by name, with their text.
+pub const BUILT_IN: [(&str, &str); 2] = [("dam_break", DAM_BREAK), ("drop", DROP)];
+
+/// The physics model a scene runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Model {
+    /// The classic course model: poly6 density, the combined pressure and
+    /// viscosity pair force, leapfrog, damped reflecting walls.
+    Course,
+}
+
+/// How the lattice that fills bodies is laid out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Lattice {
+    /// Coordinates accumulated in `f32` from the domain's minimum corner
+    /// (`x += spacing`), as in the course code.
+    Course,
+    /// Coordinates `min + i * spacing` computed in `f64`.
+    Exact,
+}
+
+/// The rule of one side of the domain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Wall {
+    /// Damped reflection (restitution `Scene::restitution`).
+    Reflect,
+    /// A particle that crosses the side is removed and counted.
+    Open,
+}
+
+/// The box the particles live in and what its sides do.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Domain {
+    /// Minimum corner (m).
+    pub min: DVec3,
+    /// Maximum corner (m).
+    pub max: DVec3,
+    /// Rules of the sides in the order x_min, x_max, y_min, y_max, z_min,
+    /// z_max.
+    pub walls: [Wall; 6],
+}
+
+/// The shape of a fluid body.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Shape {
+    /// Points with `min <= x < max` on every axis.
+    Box {
+        /// Minimum corner (m).
+        min: DVec3,
+        /// Maximum corner (m), excluded.
+        max: DVec3,
+    },
+    /// Points with `|x - center| < radius`.
+    Sphere {
+        /// Centre (m).
+        center: DVec3,
+        /// Radius (m).
+        radius: f64,
+    },
+    /// Points within `radius` of the axis line through `center` and at most
+    /// `length / 2` from `center` along it.
+    Cylinder {
+        /// Centre (m).
+        center: DVec3,
+        /// Axis index (0 = x, 1 = y, 2 = z).
+        axis: usize,
+        /// Radius (m).
+        radius: f64,
+        /// Total length along the axis (m).
+        length: f64,
+    },
+}
+
+impl Shape {
+    /// True when `p` lies in the shape.
+    pub fn contains(&self, p: DVec3) -> bool {
+        match *self {
+            Shape::Box { min, max } => p.cmpge(min).all() && p.cmplt(max).all(),
+            Shape::Sphere { center, radius } => (p - center).length_squared() < radius * radius,
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                length,
+            } => {
+                let d = p - center;
+                let along = d[axis];
+                let across = d.length_squared() - along * along;
+                across < radius * radius && along.abs() <= 0.5 * length
+            }
+        }
+    }
+
+    /// The smallest box holding the shape.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        match *self {
+            Shape::Box { min, max } => (min, max),
+            Shape::Sphere { center, radius } => (center - radius, center + radius),
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                length,
+            } => {
+                let mut half = DVec3::splat(radius);
+                half[axis] = 0.5 * length;
+                (center - half, center + half)
+            }
+        }
+    }
+
+    /// The volume of the shape (m^3).
+    pub fn volume(&self) -> f64 {
+        match *self {
+            Shape::Box { min, max } => (max - min).element_product(),
+            Shape::Sphere { radius, .. } => 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
+            Shape::Cylinder { radius, length, .. } => std::f64::consts::PI * radius * radius * length,
+        }
+    }
+}
+
+/// A region of fluid in the initial state.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Body {
+    /// Where the fluid is.
+    pub shape: Shape,
+    /// Initial velocity (m/s).
+    pub velocity: DVec3,
+}
+
+/// A validated scene: every rule holds, derived quantities are computed.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Scene {
+    /// Short name, used for the output files.
+    pub name: String,
+    /// One line about the scene.
+    pub description: String,
+    /// Where the scene came from (a file name or `built-in scene NAME`).
+    pub origin: String,
+    /// The physics model.
+    pub model: Model,
+    /// Support radius `h` (m): particles interact when closer than it.
+    pub support_radius: f64,
+    /// Time step `dt` (s).
+    pub time_step: f64,
+    /// Reference density `rho0` (kg/m^3).
+    pub rest_density: f64,
+    /// Bulk modulus `k` (Pa) of the course equation of state.
+    pub bulk_modulus: f64,
+    /// Viscosity `mu` of the course pair force.
+    pub viscosity: f64,
+    /// Particle mass (kg); `None` for the course's mass normalisation.
+    pub mass: Option<f64>,
+    /// Gravity (m/s^2).
+    pub gravity: DVec3,
+    /// Fraction of the speed a particle keeps at a reflecting wall.
+    pub restitution: f64,
+    /// Lattice spacing of the initial fill (m).
+    pub spacing: f64,
+    /// How the lattice coordinates are generated.
+    pub lattice: Lattice,
+    /// Cell side of the spatial hash, and so its stencil.
+    pub cell_size: CellSize,
+    /// Output frames, frame 0 (the initial state) included.
+    pub frames: u32,
+    /// Steps between frames (the first frame after it gets one more: the
+    /// course code's leapfrog start step).
+    pub steps_per_frame: u32,
+    /// The domain and its walls.
+    pub domain: Domain,
+    /// Hash function, probing and maximum load of the cell table.
+    pub hash: TableConfig,
+    /// The fluid bodies, in file order.
+    pub bodies: Vec<Body>,
+}
+
+/// The largest number of lattice steps per axis the `course` lattice may
+/// take: beyond it, `f32` accumulation drifts by a sizeable fraction of a
+/// spacing.
+pub const COURSE_LATTICE_MAX_STEPS: f64 = 65536.0;
+
+impl Scene {
+    /// Reads and validates the scene file at `path`, applying `overrides`
+    /// (`KEY=VALUE`, see [`Scene::parse`]).
+    pub fn from_file(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            origin: origin.clone(),
+            location: None,
+            message: format!("cannot read the scene file: {e}"),
+        })?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scene".into());
+        Scene::parse(&text, &origin, &stem, overrides)
+    }
+
+    /// A built-in scene by name (see [`BUILT_IN`]).
+    pub fn built_in(name: &str, overrides: &[String]) -> Result<Scene, SceneError> {
+        let Some((_, text)) = BUILT_IN.iter().find(|(n, _)| *n == name) else {
+            return Err(SceneError {
+                origin: "built-in scenes".into(),
+                location: None,
+                message: format!(
+                    "no built-in scene `{name}`; there are: {}",
+                    BUILT_IN.map(|(n, _)| n).join(", ")
+                ),
+            });
+        };
+        Scene::parse(text, &format!("built-in scene {name}"), name, overrides)
+    }
+
+    /// Parses and validates scene `text` read from `origin`. `default_name`
+    /// names the scene when it has no `name` key. Each override is
+    /// `KEY=VALUE`, where KEY is a dotted path (`h`, `domain.max`,
+    /// `body.0.radius`) and VALUE a TOML value (a bare word is a string).
+    pub fn parse(
+        text: &str,
+        origin: &str,
+        default_name: &str,
+        overrides: &[String],
+    ) -> Result<Scene, SceneError> {
+        let mut source = overrides::Source::new(origin, text);
+        let table = toml::de::DeTable::parse(text).map_err(|e| source.toml_error(&e))?;
+        let table = source.apply(table, overrides)?;
+        let file = SceneFile::deserialize(toml::de::Deserializer::from(table))
+            .map_err(|e| source.toml_error(&e))?;
+        Validator { source: &source }.scene(file, default_name)
+    }
+
+    /// Fills the bodies with particles on the scene's lattice.
+    pub fn initial_state(&self) -> InitialState {
+        fill::fill(self).expect("a validated scene fills without error")
+    }
+
+    /// The cells of this scene's spatial hash.
+    pub fn cell_geometry(&self) -> CellGeometry {
+        CellGeometry::new(
+            0.5 * (self.domain.min + self.domain.max),
+            self.support_radius,
+            self.cell_size,
+        )
+    }
+
+    /// Simulated time (s) of output frame `frame`, following the course
+    /// cadence: frame 0 is the initial state, frame `k >= 1` comes after
+    /// `1 + k * steps_per_frame` steps.
+    pub fn frame_step(&self, frame: u32) -> u64 {
+        if frame == 0 {
+            0
+        } else {
+            1 + frame as u64 * self.steps_per_frame as u64
+        }
+    }
+}
+
+struct Validator<'a> {
+    source: &'a overrides::Source,
+}
+
+impl Validator<'_> {
+    fn error(&self, span: Range<usize>, message: String) -> SceneError {
+        self.source.error(span, message)
+    }
+
+    fn finite<T: Copy>(&self, key: &str, v: &S<T>, values: &[f64]) -> Result<(), SceneError> {
+        match values.iter().find(|x| !x.is_finite()) {
+            Some(bad) => Err(self.error(v.span(), format!("`{key}` must be finite, got {bad}"))),
+            None => Ok(()),
+        }
+    }
+
+    fn positive(&self, key: &str, v: Option<S<f64>>, default: f64) -> Result<f64, SceneError> {
+        let Some(v) = v else { return Ok(default) };
+        let x = *v.get_ref();
+        self.finite(key, &v, &[x])?;
+        if x <= 0.0 {
+            return Err(self.error(v.span(), format!("`{key}` must be > 0, got {x}")));
+        }
+        Ok(x)
+    }
+
+    fn in_closed(
+        &self,
+        key: &str,
+        v: Option<S<f64>>,
+        default: f64,
+        lo: f64,
+        hi: f64,
+    ) -> Result<f64, SceneError> {
+        let Some(v) = v else { return Ok(default) };
+        let x = *v.get_ref();
+        self.finite(key, &v, &[x])?;
+        if !(lo..=hi).contains(&x) {
+            return Err(self.error(v.span(), format!("`{key}` must lie in [{lo}, {hi}], got {x}")));
+        }
+        Ok(x)
+    }
+
+    fn vector(&self, key: &str, v: &S<[f64; 3]>) -> Result<DVec3, SceneError> {
+        self.finite(key, v, v.get_ref())?;
+        Ok(DVec3::from_array(*v.get_ref()))
+    }
+
+    fn count(&self, key: &str, v: Option<S<i64>>, default: u32) -> Result<u32, SceneError> {
+        let Some(v) = v else { return Ok(default) };
+        let x = *v.get_ref();
+        if x < 1 || x > u32::MAX as i64 {
+            return Err(self.error(
+                v.span(),
+                format!("`{key}` must be a whole number from 1 to {}, got {x}", u32::MAX),
+            ));
+        }
+        Ok(x as u32)
+    }
+
+    fn scene(&self, f: SceneFile, default_name: &str) -> Result<Scene, SceneError> {
+        let name = match f.name {
+            Some(n) => {
+                let s = n.get_ref().clone();
+                if s.is_empty()
+                    || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+                {
+                    return Err(self.error(
+                        n.span(),
+                        format!("`name` must be letters, digits, `_` or `-`, got {s:?}"),
+                    ));
+                }
+                s
+            }
+            None => default_name
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+                .collect(),
+        };
+        let model = match f.model.map(|m| *m.get_ref()) {
+            None | Some(ModelName::Course) => Model::Course,
+        };
+        let h = self.positive("h", f.h, 0.05)?;
+        let dt = self.positive("dt", f.dt, 1e-4)?;
+        let rho0 = self.positive("rho0", f.rho0, 1000.0)?;
+        let k = self.positive("k", f.k, 1000.0)?;
+        let mu = self.in_closed("mu", f.mu, 0.1, 0.0, f64::MAX)?;
+        let mass = match f.mass {
+            None => None,
+            some => Some(self.positive("mass", some, 1.0)?),
+        };
+        let gravity = match &f.gravity {
+            Some(g) => self.vector("gravity", g)?,
+            None => DVec3::new(0.0, -9.8, 0.0),
+        };
+        let restitution = self.in_closed("restitution", f.restitution, 0.75, 0.0, 1.0)?;
+        let spacing = self.positive("spacing", f.spacing, h / 1.3)?;
+        let lattice = match f.lattice.as_ref().map(|l| *l.get_ref()) {
+            None | Some(LatticeName::Course) => Lattice::Course,
+            Some(LatticeName::Exact) => Lattice::Exact,
+        };
+        let cell_size = f.cell_size.map(|c| *c.get_ref()).unwrap_or_default();
+        let frames = self.count("frames", f.frames, 120)?;
+        let steps_per_frame = self.count("steps_per_frame", f.steps_per_frame, 100)?;
+        let domain_span = f.domain.as_ref().map(|d| d.span());
+        let domain = self.domain(f.domain)?;
+        let hash = match f.hash {
+            None => TableConfig::default(),
+            Some(hf) => {
+                let hf = hf.into_inner();
+                let defaults = TableConfig::default();
+                TableConfig {
+                    hash: hf.function.unwrap_or(defaults.hash),
+                    probing: hf.probing.unwrap_or(defaults.probing),
+                    max_load: match hf.max_load {
+                        None => defaults.max_load,
+                        Some(m) => {
+                            let x = *m.get_ref();
+                            if !(x > 0.0 && x <= MAX_LOAD_LIMIT) {
+                                return Err(self.error(
+                                    m.span(),
+                                    format!(
+                                        "`hash.max_load` must lie in (0, {MAX_LOAD_LIMIT}], got {x}"
+                                    ),
+                                ));
+                            }
+                            x
+                        }
+                    },
+                }
+            }
+        };
+
+        let geometry = CellGeometry::new(0.5 * (domain.min + domain.max), h, cell_size);
+        if let Err((axis, coordinate, cell)) = geometry.check_box(domain.min, domain.max) {
+            let axis = ["x", "y", "z"][axis];
+            let message = format!(
+                    "the domain is too large for the spatial hash: on axis {axis}, {coordinate} m \
+                     lies in cell {cell} of side {:.6} m, but the Morton key holds {} cells per \
+                     axis (cells {} to {} around the domain centre, one kept free on each side); \
+                     use a smaller domain or a larger `h`",
+                    geometry.cell_side,
+                    1u64 << morton::BITS_PER_AXIS,
+                    morton::MIN_CELL + 1,
+                morton::MAX_CELL - 1
+            );
+            return Err(match domain_span {
+                Some(span) => self.error(span, message),
+                None => self.source.general(message),
+            });
+        }
+        if lattice == Lattice::Course {
+            let steps = ((domain.max - domain.min) / spacing).max_element();
+            if steps > COURSE_LATTICE_MAX_STEPS {
+                let message = format!(
+                        "`lattice = \"course\"` accumulates coordinates in f32 and allows at most \
+                         {COURSE_LATTICE_MAX_STEPS} spacings across the domain, got {steps:.0}; \
+                         set `lattice = \"exact\"`"
+                );
+                return Err(match f.lattice {
+                    Some(l) => self.error(l.span(), message),
+                    None => self.source.general(message),
+                });
+            }
+        }
+
+        if f.body.is_empty() {
+            return Err(self.source.general(
+                "the scene has no `[[body]]`, so no particles: add at least one".into(),
+            ));
+        }
+        let mut bodies = Vec::new();
+        let mut spans = Vec::new();
+        for (i, b) in f.body.into_iter().enumerate() {
+            let span = b.span();
+            bodies.push(self.body(i, b.into_inner(), span.clone(), &domain)?);
+            spans.push(span);
+        }
+        let scene = Scene {
+            name,
+            description: f.description.map(|d| d.into_inner()).unwrap_or_default(),
+            origin: self.source.origin.clone(),
+            model,
+            support_radius: h,
+            time_step: dt,
+            rest_density: rho0,
+            bulk_modulus: k,
+            viscosity: mu,
+            mass,
+            gravity,
+            restitution,
+            spacing,
+            lattice,
+            cell_size,
+            frames,
+            steps_per_frame,
+            domain,
+            hash,
+            bodies,
+        };
+        fill::check(&scene).map_err(|e| self.error(spans[e.body].clone(), e.message))?;
+        Ok(scene)
+    }
+
+    fn domain(&self, d: Option<S<DomainFile>>) -> Result<Domain, SceneError> {
+        let Some(d) = d else {
+            return Ok(Domain {
+                min: DVec3::ZERO,
+                max: DVec3::ONE,
+                walls: [Wall::Reflect; 6],
+            });
+        };
+        let span = d.span();
+        let d = d.into_inner();
+        let min = match &d.min {
+            Some(v) => self.vector("domain.min", v)?,
+            None => DVec3::ZERO,
+        };
+        let max = match &d.max {
+            Some(v) => self.vector("domain.max", v)?,
+            None => DVec3::ONE,
+        };
+        if let Some(axis) = (0..3).find(|&a| min[a] >= max[a]) {
+            let a = ["x", "y", "z"][axis];
+            return Err(self.error(
+                d.max.as_ref().map(|m| m.span()).unwrap_or(span),
+                format!(
+                    "`domain.max` must exceed `domain.min` on every axis, but on {a} max = {} \
+                     and min = {}",
+                    max[axis], min[axis]
+                ),
+            ));
+        }
+        let rule = |w: WallName| match w {
+            WallName::Reflect => Wall::Reflect,
+            WallName::Open => Wall::Open,
+        };
+        let walls = match d.walls.map(|w| w.into_inner()) {
+            None => [Wall::Reflect; 6],
+            Some(WallsFile::All(w)) => [rule(w); 6],
+            Some(WallsFile::Sides(s)) => {
+                let default = s.default.map(rule).unwrap_or(Wall::Reflect);
+                [s.x_min, s.x_max, s.y_min, s.y_max, s.z_min, s.z_max]
+                    .map(|w| w.map(rule).unwrap_or(default))
+            }
+        };
+        Ok(Domain { min, max, walls })
+    }
+
+    fn body(
+        &self,
+        index: usize,
+        b: BodyFile,
+        span: Range<usize>,
+        domain: &Domain,
+    ) -> Result<Body, SceneError> {
+        let shape_name = *b.shape.get_ref();
+        let label = format!("body {index} ({})", shape_label(shape_name));
+        let need = |key: &str, present: bool| -> Result<(), SceneError> {
+            if present {
+                Ok(())
+            } else {
+                Err(self.error(span.clone(), format!("{label} needs `{key}`")))
+            }
+        };
+        let refuse = |key: &str, v: Option<Range<usize>>| -> Result<(), SceneError> {
+            match v {
+                Some(s) => Err(self.error(
+                    s,
+                    format!("{label} does not take `{key}`"),
+                )),
+                None => Ok(()),
+            }
+        };
+        let shape = match shape_name {
+            ShapeName::Box => {
+                need("min", b.min.is_some())?;
+                need("max", b.max.is_some())?;
+                refuse("center", b.center.as_ref().map(|v| v.span()))?;
+                refuse("radius", b.radius.as_ref().map(|v| v.span()))?;
+                refuse("axis", b.axis.as_ref().map(|v| v.span()))?;
+                refuse("length", b.length.as_ref().map(|v| v.span()))?;
+                let min = self.vector("min", b.min.as_ref().unwrap())?;
+                let max = self.vector("max", b.max.as_ref().unwrap())?;
+                if let Some(a) = (0..3).find(|&a| min[a] >= max[a]) {
+                    return Err(self.error(
+                        b.max.unwrap().span(),
+                        format!(
+                            "{label}: `max` must exceed `min` on every axis, but on {} max = {} \
+                             and min = {}",
+                            ["x", "y", "z"][a],
+                            max[a],
+                            min[a]
+                        ),
+                    ));
+                }
+                Shape::Box { min, max }
+            }
+            ShapeName::Sphere | ShapeName::Cylinder => {
+                need("center", b.center.is_some())?;
+                need("radius", b.radius.is_some())?;
+                refuse("min", b.min.as_ref().map(|v| v.span()))?;
+                refuse("max", b.max.as_ref().map(|v| v.span()))?;
+                let center = self.vector("center", b.center.as_ref().unwrap())?;
+                let radius = self.positive("radius", b.radius, 0.0)?;
+                if shape_name == ShapeName::Sphere {
+                    refuse("axis", b.axis.as_ref().map(|v| v.span()))?;
+                    refuse("length", b.length.as_ref().map(|v| v.span()))?;
+                    Shape::Sphere { center, radius }
+                } else {
+                    need("axis", b.axis.is_some())?;
+                    need("length", b.length.is_some())?;
+                    let axis = match *b.axis.unwrap().get_ref() {
+                        AxisName::X => 0,
+                        AxisName::Y => 1,
+                        AxisName::Z => 2,
+                    };
+                    let length = self.positive("length", b.length, 0.0)?;
+                    Shape::Cylinder {
+                        center,
+                        axis,
+                        radius,
+                        length,
+                    }
+                }
+            }
+        };
+        let velocity = match &b.velocity {
+            Some(v) => self.vector("velocity", v)?,
+            None => DVec3::ZERO,
+        };
+        let (lo, hi) = shape.bounds();
+        if lo.cmplt(domain.min).any() || hi.cmpgt(domain.max).any() {
+            return Err(self.error(
+                span,
+                format!(
+                    "{label} spans {lo} to {hi}, which is not inside the domain {} to {}",
+                    domain.min, domain.max
+                ),
+            ));
+        }
+        Ok(Body { shape, velocity })
+    }
+}
+
+fn shape_label(s: ShapeName) -> &'static str {
+    match s {
+        ShapeName::Box => "box",
+        ShapeName::Sphere => "sphere",
+        ShapeName::Cylinder => "cylinder",
+    }
+}

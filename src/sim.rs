@@ -1,0 +1,260 @@
+//! Consumes a validated scene and produces its evolution: [`Simulation::step`]
+//! runs the pipeline stages in data-flow order, and the frame accessors give
+//! what the output stage writes.
+
+use glam::{DVec3, Vec3};
+
+use crate::density;
+use crate::error::{Error, Result};
+use crate::forces::{self, CourseForce, ForceInput};
+use crate::hash::SpatialHash;
+use crate::integrate;
+use crate::kernel::CourseKernel;
+use crate::particles::Particles;
+use crate::scene::{Domain, Scene};
+
+/// A running simulation of one scene.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    particles: Particles,
+    hash: SpatialHash,
+    force: CourseForce,
+    domain: Domain,
+    restitution: f64,
+    time_step: f64,
+    time: f64,
+    steps: u64,
+    /// True when `particles.density` and the hash belong to the current
+    /// positions (after a frame's density refresh), so the next step can
+    /// skip stages 1-3.
+    density_current: bool,
+    removed: u64,
+    escaped: Vec<bool>,
+}
+
+impl Simulation {
+    /// Fills the scene's bodies and normalises the particle mass as the
+    /// course code does (`m = 1`, densities, then
+    /// `m = rho0 * sum(rho) / sum(rho^2)`, summed in `f32` in creation
+    /// order), unless the scene gives `mass`.
+    pub fn new(scene: &Scene) -> Self {
+        let initial = scene.initial_state();
+        let particles = Particles::with_velocities(initial.velocities, initial.positions);
+        let kernel = CourseKernel::new(scene.support_radius as f32);
+        let force = CourseForce {
+            kernel,
+            mass: 1.0,
+            rest_density: scene.rest_density as f32,
+            bulk_modulus: scene.bulk_modulus as f32,
+            viscosity: scene.viscosity as f32,
+            gravity: scene.gravity.as_vec3(),
+        };
+        let mut sim = Simulation {
+            particles,
+            hash: SpatialHash::new(scene.cell_geometry(), scene.hash),
+            force,
+            domain: scene.domain,
+            restitution: scene.restitution,
+            time_step: scene.time_step,
+            time: 0.0,
+            steps: 0,
+            density_current: false,
+            removed: 0,
+            escaped: Vec::new(),
+        };
+        sim.force.mass = match scene.mass {
+            Some(m) => m as f32,
+            None => sim.normalised_mass(),
+        };
+        sim.density_current = false;
+        sim.refresh_density();
+        sim
+    }
+
+    fn normalised_mass(&mut self) -> f32 {
+        self.force.mass = 1.0;
+        self.refresh_density();
+        let mut by_id = vec![0.0f32; self.particles.len()];
+        for (&id, &rho) in self.particles.id.iter().zip(&self.particles.density) {
+            by_id[id as usize] = rho;
+        }
+        let (sum, sum_sq) = by_id
+            .iter()
+            .fold((0.0f32, 0.0f32), |(s, s2), &r| (s + r, s2 + r * r));
+        self.force.rest_density * sum / sum_sq
+    }
+
+    /// Advances the state by one time step:
+    /// 1. sort: every particle's cell key, then a radix sort into cell order
+    ///    (every field moves, through `Particles::permute`);
+    /// 2. hash: the table of occupied cells and their particle ranges;
+    /// 3. density: the poly6 sum over neighbours;
+    /// 4. forces: pressure, viscosity and gravity;
+    /// 5. integrate: the leapfrog (its start step the first time), then the
+    ///    walls;
+    /// 6. remove the particles that left through open sides.
+    ///
+    /// Stages 1-3 are skipped when a frame already ran them at these
+    /// positions ([`Simulation::refresh_density`]).
+    pub fn step(&mut self) {
+        if !self.density_current {
+            self.hash.sort(&mut self.particles);
+            self.hash.build();
+            self.compute_density();
+        }
+        self.compute_forces();
+        self.integrate();
+        self.remove_escaped();
+    }
+
+    /// Runs stages 1-3 of [`Simulation::step`] at the current positions, so
+    /// that [`Simulation::particles`] holds their densities (what a frame
+    /// shows). Does nothing when they are current already.
+    pub fn refresh_density(&mut self) {
+        if self.density_current {
+            return;
+        }
+        self.hash.sort(&mut self.particles);
+        self.hash.build();
+        self.compute_density();
+    }
+
+    fn compute_density(&mut self) {
+        let p = &mut self.particles;
+        density::compute(
+            &self.hash,
+            &p.position,
+            self.force.mass,
+            &self.force.kernel,
+            &mut p.density,
+        );
+        self.density_current = true;
+    }
+
+    fn compute_forces(&mut self) {
+        let p = &mut self.particles;
+        let input = ForceInput {
+            position: &p.position,
+            velocity: &p.velocity,
+            density: &p.density,
+        };
+        forces::compute(&self.hash, &input, &self.force, &mut p.acceleration);
+    }
+
+    fn integrate(&mut self) {
+        if self.steps == 0 {
+            integrate::leapfrog_start(&mut self.particles, self.time_step);
+        } else {
+            integrate::leapfrog_step(&mut self.particles, self.time_step);
+        }
+        self.steps += 1;
+        self.time = self.steps as f64 * self.time_step;
+        self.density_current = false;
+    }
+
+    fn remove_escaped(&mut self) {
+        let escaped = integrate::apply_walls(
+            &mut self.particles,
+            &self.domain,
+            self.restitution,
+            &mut self.escaped,
+        );
+        if escaped > 0 {
+            let keep: Vec<bool> = self.escaped.iter().map(|&e| !e).collect();
+            self.particles.retain(&keep);
+            self.removed += escaped as u64;
+        }
+    }
+
+    /// Checks that every position, velocity and density is finite; names the
+    /// first particle that is not.
+    pub fn check_finite(&self) -> Result<()> {
+        let p = &self.particles;
+        let fail = |i: usize, quantity: &'static str, value: String| Error::BlowUp {
+            step: self.steps,
+            time: self.time,
+            id: p.id[i],
+            quantity,
+            value,
+        };
+        if let Some(i) = p.position.iter().position(|x| !x.is_finite()) {
+            return Err(fail(i, "position", p.position[i].to_string()));
+        }
+        if let Some(i) = p.velocity.iter().position(|v| !v.is_finite()) {
+            return Err(fail(i, "velocity", p.velocity[i].to_string()));
+        }
+        if let Some(i) = p.density.iter().position(|d| !d.is_finite()) {
+            return Err(fail(i, "density", p.density[i].to_string()));
+        }
+        Ok(())
+    }
+
+    /// The particles, in their current (cell) order.
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// Mutable access to the particles, for tests and tools that set up
+    /// special states. Marks densities as stale.
+    pub fn particles_mut(&mut self) -> &mut Particles {
+        self.density_current = false;
+        &mut self.particles
+    }
+
+    /// The spatial hash as the last stage 2 built it.
+    pub fn hash(&self) -> &SpatialHash {
+        &self.hash
+    }
+
+    /// Particle mass (kg).
+    pub fn mass(&self) -> f32 {
+        self.force.mass
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Particles removed through open sides so far.
+    pub fn removed(&self) -> u64 {
+        self.removed
+    }
+
+    /// Mass-weighted centre of the particles (m).
+    pub fn centre_of_mass(&self) -> DVec3 {
+        let p = &self.particles.position;
+        p.iter().sum::<DVec3>() / p.len().max(1) as f64
+    }
+
+    /// Total momentum (kg m/s).
+    pub fn momentum(&self) -> DVec3 {
+        self.particles
+            .velocity
+            .iter()
+            .map(|v| v.as_dvec3())
+            .sum::<DVec3>()
+            * self.force.mass as f64
+    }
+
+    /// Largest speed (m/s).
+    pub fn max_speed(&self) -> f32 {
+        self.particles
+            .velocity
+            .iter()
+            .map(|v: &Vec3| v.length())
+            .fold(0.0, f32::max)
+    }
+
+    /// Bytes held by the particle state, the hash and every per-step buffer.
+    pub fn allocated_bytes(&self) -> usize {
+        self.particles.allocated_bytes()
+            + self.hash.allocated_bytes()
+            + self.escaped.capacity() * size_of::<bool>()
+    }
+}
