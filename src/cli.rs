@@ -8,8 +8,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::run;
 use crate::scene::{self, Scene};
+use crate::{bench, run};
 
 /// sparsph: SPH fluids for sparse scenes, with a spatial hash of occupied
 /// cells only.
@@ -30,11 +30,42 @@ pub enum Command {
         sparsph run scenes/drop.toml --out out/drop\n  \
         sparsph run --set h=0.025 --frames 40 --threads 2")]
     Run(RunArgs),
+    /// Time the simulator without writing output.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// List the built-in scenes and the scene files in scenes/.
     Scenes {
         /// Folder to look for scene files in.
         #[arg(long, default_value = "scenes")]
         dir: PathBuf,
+    },
+}
+
+/// The benchmarks of `sparsph bench`.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Time full simulation steps of a scene (no output) and report
+    /// particle-steps per second and memory per particle; the last line is
+    /// JSON.
+    #[command(after_help = "Examples:\n  \
+        sparsph bench step                       # the dam break, N = 3380\n  \
+        sparsph bench step --set h=0.0125        # N = 213 616\n  \
+        sparsph bench step scenes/rain.toml --threads 1")]
+    Step {
+        /// A scene file, or the name of a built-in scene (default: dam_break).
+        scene: Option<String>,
+        /// Override a scene key, as in `sparsph run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Untimed steps first.
+        #[arg(long, default_value_t = 5)]
+        warmup: usize,
+        /// Timed steps (the median is reported).
+        #[arg(long, default_value_t = 20)]
+        steps: usize,
+        /// Worker threads (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
@@ -47,10 +78,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Number of frames, frame 0 (the initial state) included.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub frames: Option<u32>,
     /// Steps between frames.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub steps_per_frame: Option<u32>,
     /// Override a scene key, e.g. `--set h=0.025` or `--set domain.max=[2,1,1]`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -64,6 +95,37 @@ pub struct RunArgs {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Run(run_args) => run_scene(run_args),
+        Command::Bench(BenchCommand::Step {
+            scene,
+            set,
+            warmup,
+            steps,
+            threads,
+        }) => {
+            let scene = load_scene(scene.as_deref(), &set)?;
+            let report =
+                thread_pool(threads)?.install(|| bench::bench_steps(&scene, warmup, steps));
+            println!(
+                "{}: {} particles, {} threads: {:.3} ms per step (median of {}), {:.3e} \
+                 particle-steps/s, {:.0} B/particle allocated{}",
+                report.scene,
+                report.particles,
+                report.threads,
+                report.step_s * 1e3,
+                report.steps,
+                report.particle_steps_per_s,
+                report.allocated_bytes_per_particle,
+                report
+                    .peak_rss_bytes
+                    .map(|b| format!(
+                        ", {:.0} B/particle peak RSS",
+                        b as f64 / report.particles as f64
+                    ))
+                    .unwrap_or_default()
+            );
+            println!("{}", serde_json::to_string(&report)?);
+            Ok(())
+        }
         Command::Scenes { dir } => list_scenes(&dir),
     }
 }
@@ -144,7 +206,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
 fn list_scenes(dir: &Path) -> anyhow::Result<()> {
     for (name, text) in scene::BUILT_IN {
         let s = Scene::parse(text, name, name, &[])?;
-        println!("{name:<16} built-in   {}", s.description);
+        println!("{name:<14} {:<26} {}", "(built in)", s.description);
     }
     let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
         Ok(entries) => entries
@@ -156,8 +218,8 @@ fn list_scenes(dir: &Path) -> anyhow::Result<()> {
     files.sort();
     for path in files {
         match Scene::from_file(&path, &[]) {
-            Ok(s) => println!("{:<16} {}   {}", s.name, path.display(), s.description),
-            Err(e) => println!("{:<16} {}   invalid: {e}", "?", path.display()),
+            Ok(s) => println!("{:<14} {:<26} {}", s.name, path.display(), s.description),
+            Err(e) => println!("{:<14} {:<26} invalid: {e}", "?", path.display()),
         }
     }
     Ok(())

@@ -1,17 +1,16 @@
-//! Consumes cell-sorted positions and the spatial hash and produces each
-//! particle's density by the poly6 sum of the course model:
+//! Consumes cell-sorted positions and their neighbour lists and produces
+//! each particle's density by the poly6 sum of the course model:
 //! `rho_i = m * 315 / (64 pi h^9) * sum_{j : r_ij < h} (h^2 - r_ij^2)^3`,
 //! the particle itself included.
 
 use glam::DVec3;
 
-use crate::hash::SpatialHash;
 use crate::kernel::CourseKernel;
-use crate::neighbors::{gather, within};
+use crate::neighbors::NeighborLists;
 
 /// Writes the density (kg/m^3) of every particle into `density`.
 pub fn compute(
-    hash: &SpatialHash,
+    neighbors: &NeighborLists,
     positions: &[DVec3],
     mass: f32,
     kernel: &CourseKernel,
@@ -19,16 +18,14 @@ pub fn compute(
 ) {
     let scale = mass * kernel.poly6;
     let h2 = kernel.radius_squared;
-    gather(hash, positions, density, |i, candidates| {
+    neighbors.gather(density, |i, list| {
         let xi = positions[i];
-        let mut sum = 0.0f32;
-        for range in candidates {
-            for &xj in &positions[range.start as usize..range.end as usize] {
-                if let Some((_, r2)) = within(xi, xj, h2) {
-                    let z = h2 - r2;
-                    sum += z * z * z;
-                }
-            }
+        // The self term, r = 0.
+        let mut sum = h2 * h2 * h2;
+        for &j in list {
+            let r2 = (xi - positions[j as usize]).as_vec3().length_squared();
+            let z = h2 - r2;
+            sum += z * z * z;
         }
         scale * sum
     });

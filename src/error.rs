@@ -11,14 +11,23 @@ pub enum Error {
     #[error(transparent)]
     Scene(#[from] SceneError),
 
-    /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
+    /// Reading or writing a file failed. The cause is part of the message
+    /// (not a separate `source`), so `{:#}` does not print it twice.
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file or folder that could not be read or written.
         path: PathBuf,
         /// What the operating system said.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
+    },
+
+    /// The output folder could not be created.
+    #[error("cannot create the output folder {}: {error}", path.display())]
+    OutputFolder {
+        /// The folder.
+        path: PathBuf,
+        /// What the operating system said.
+        error: std::io::Error,
     },
 
     /// A VTK file could not be encoded or decoded.
@@ -53,7 +62,8 @@ pub enum Error {
     /// The state became non-finite: the run stopped after the last good frame.
     #[error(
         "the simulation blew up at step {step} (t = {time} s): particle {id} has {quantity} = \
-         {value}; the last good frame was kept"
+         {value}; the frames before were kept. The time step is likely too large for the speed \
+         of sound: try `dt = \"auto\"` or a smaller `dt`"
     )]
     BlowUp {
         /// The step after which the check failed.
@@ -87,10 +97,10 @@ pub struct SceneError {
 
 impl Error {
     /// Wraps an I/O error with the path it concerns.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(path: impl Into<PathBuf>, error: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            error,
         }
     }
 }

@@ -10,9 +10,8 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::hash::SpatialHash;
 use crate::kernel::CourseKernel;
-use crate::neighbors::{gather, within};
+use crate::neighbors::NeighborLists;
 
 /// The parameters of the pair force.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,40 +50,34 @@ pub struct ForceInput<'a> {
 /// term (`u / q` diverges) is skipped and the viscous term kept, so no NaN
 /// arises.
 pub fn compute(
-    hash: &SpatialHash,
+    neighbors: &NeighborLists,
     input: &ForceInput<'_>,
     force: &CourseForce,
     acceleration: &mut [Vec3],
 ) {
     let h = force.kernel.support_radius;
-    let h2 = force.kernel.radius_squared;
     let c0 = force.mass * force.kernel.pair;
     let half_k = 0.5 * force.bulk_modulus;
     let two_rho0 = 2.0 * force.rest_density;
     let inv_h = 1.0 / h;
-    gather(hash, input.position, acceleration, |i, candidates| {
+    neighbors.gather(acceleration, |i, list| {
         let xi = input.position[i];
         let vi = input.velocity[i];
         let rho_i = input.density[i];
         let mut a = force.gravity;
-        for range in candidates {
-            for j in range.start as usize..range.end as usize {
-                if j == i {
-                    continue;
-                }
-                let Some((d, r2)) = within(xi, input.position[j], h2) else {
-                    continue;
-                };
-                let rho_j = input.density[j];
-                let q = r2.sqrt() * inv_h;
-                let u = 1.0 - q;
-                let w0 = c0 * u / (rho_i * rho_j);
-                if r2 > 0.0 {
-                    let wp = w0 * half_k * (rho_i + rho_j - two_rho0) * u / q;
-                    a += wp * d;
-                }
-                a += -force.viscosity * w0 * (vi - input.velocity[j]);
+        for &j in list {
+            let j = j as usize;
+            let d = (xi - input.position[j]).as_vec3();
+            let r2 = d.length_squared();
+            let rho_j = input.density[j];
+            let q = r2.sqrt() * inv_h;
+            let u = 1.0 - q;
+            let w0 = c0 * u / (rho_i * rho_j);
+            if r2 > 0.0 {
+                let wp = w0 * half_k * (rho_i + rho_j - two_rho0) * u / q;
+                a += wp * d;
             }
+            a += -force.viscosity * w0 * (vi - input.velocity[j]);
         }
         a
     });

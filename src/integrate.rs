@@ -11,6 +11,25 @@ use crate::scene::{Domain, Wall};
 /// Particles per parallel task of the integrator.
 const CHUNK: usize = 4096;
 
+/// What the walls need: the domain and the restitution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Walls {
+    /// The domain and the rule of each side.
+    pub domain: Domain,
+    /// Fraction of the speed kept at a reflecting wall.
+    pub restitution: f64,
+}
+
+impl Walls {
+    /// The walls of `domain`.
+    pub fn new(domain: Domain, restitution: f64) -> Self {
+        Walls {
+            domain,
+            restitution,
+        }
+    }
+}
+
 /// The first leapfrog step, when no half-step velocity exists yet:
 /// `vh = v + a dt/2; v = v + a dt; x = x + vh dt`.
 pub fn leapfrog_start(p: &mut Particles, dt: f64) {
@@ -29,8 +48,14 @@ pub fn leapfrog_start(p: &mut Particles, dt: f64) {
 }
 
 /// Every later step: `vh = vh + a dt; v = vh + a dt/2; x = x + vh dt`.
-pub fn leapfrog_step(p: &mut Particles, dt: f64) {
+///
+/// With a step `dt` that differs from the previous one `dt_prev` (`dt =
+/// "auto"`), the kick that moves `vh` from the middle of the last step to the
+/// middle of this one spans `(dt_prev + dt) / 2`; for equal steps that is
+/// exactly `dt`, the course's formula, bit for bit.
+pub fn leapfrog_step(p: &mut Particles, dt_prev: f64, dt: f64) {
     let dtf = dt as f32;
+    let kick = (0.5 * (dt_prev + dt)) as f32;
     p.position
         .par_iter_mut()
         .zip(p.velocity.par_iter_mut())
@@ -38,7 +63,7 @@ pub fn leapfrog_step(p: &mut Particles, dt: f64) {
         .zip(p.acceleration.par_iter())
         .with_min_len(CHUNK)
         .for_each(|(((x, v), vh), &a)| {
-            *vh += a * dtf;
+            *vh += a * kick;
             *v = *vh + a * (0.5 * dtf);
             *x += vh.as_dvec3() * dt;
         });
@@ -49,7 +74,14 @@ pub fn leapfrog_step(p: &mut Particles, dt: f64) {
 /// particle is moved back along `v` by the fraction `1 - restitution` of the
 /// time since it crossed, mirrored, and both velocities are scaled.
 #[inline]
-fn damp_reflect(axis: usize, barrier: f64, restitution: f64, x: &mut DVec3, v: &mut Vec3, vh: &mut Vec3) {
+fn damp_reflect(
+    axis: usize,
+    barrier: f64,
+    restitution: f64,
+    x: &mut DVec3,
+    v: &mut Vec3,
+    vh: &mut Vec3,
+) {
     if v[axis] == 0.0 {
         return;
     }
@@ -73,12 +105,9 @@ fn damp_reflect(axis: usize, barrier: f64, restitution: f64, x: &mut DVec3, v: &
 /// `v = 0` on the axis it crossed). Each coordinate is then clamped onto the
 /// reflecting wall it lies beyond, so every particle is inside the closed box
 /// after every step; the velocity is left as the reflections set it.
-pub fn apply_walls(
-    p: &mut Particles,
-    domain: &Domain,
-    restitution: f64,
-    escaped: &mut Vec<bool>,
-) -> usize {
+pub fn apply_walls(p: &mut Particles, walls: &Walls, escaped: &mut Vec<bool>) -> usize {
+    let domain = &walls.domain;
+    let restitution = walls.restitution;
     escaped.resize(p.len(), false);
     p.position
         .par_iter_mut()
@@ -88,6 +117,7 @@ pub fn apply_walls(
         .with_min_len(CHUNK)
         .for_each(|(((x, v), vh), out)| {
             let mut open = false;
+            let mut reflected = false;
             for axis in 0..3 {
                 for (side, barrier) in [(0, domain.min[axis]), (1, domain.max[axis])] {
                     let beyond = if side == 0 {
@@ -99,10 +129,17 @@ pub fn apply_walls(
                         continue;
                     }
                     match domain.walls[2 * axis + side] {
-                        Wall::Reflect => damp_reflect(axis, barrier, restitution, x, v, vh),
+                        Wall::Reflect => {
+                            damp_reflect(axis, barrier, restitution, x, v, vh);
+                            reflected = true;
+                        }
                         Wall::Open => open = true,
                     }
                 }
+            }
+            if !reflected {
+                *out = open;
+                return;
             }
             for axis in 0..3 {
                 if x[axis] < domain.min[axis] && domain.walls[2 * axis] == Wall::Reflect {
@@ -112,8 +149,7 @@ pub fn apply_walls(
                     x[axis] = domain.max[axis];
                 }
             }
-            *out = open
-                || (0..3).any(|a| x[a] < domain.min[a] || x[a] > domain.max[a]);
+            *out = open || (0..3).any(|a| x[a] < domain.min[a] || x[a] > domain.max[a]);
         });
     escaped.iter().filter(|&&e| e).count()
 }
@@ -122,12 +158,13 @@ pub fn apply_walls(
 mod tests {
     use super::*;
 
-    fn unit_box(walls: [Wall; 6]) -> Domain {
-        Domain {
+    fn unit_box(walls: [Wall; 6]) -> Walls {
+        let domain = Domain {
             min: DVec3::ZERO,
             max: DVec3::ONE,
             walls,
-        }
+        };
+        Walls::new(domain, 0.75)
     }
 
     fn one(x: DVec3, v: Vec3) -> Particles {
@@ -138,7 +175,7 @@ mod tests {
     fn reflection_mirrors_and_damps_like_the_course() {
         let mut p = one(DVec3::new(0.5, -0.01, 0.5), Vec3::new(0.0, -1.0, 0.0));
         let mut escaped = Vec::new();
-        apply_walls(&mut p, &unit_box([Wall::Reflect; 6]), 0.75, &mut escaped);
+        apply_walls(&mut p, &unit_box([Wall::Reflect; 6]), &mut escaped);
         // tbounce = 0.01; rewind by 0.25 * 0.01 along v: y = -0.0075; mirror: 0.0075.
         assert!((p.position[0].y - 0.0075).abs() < 1e-12);
         assert_eq!(p.velocity[0], Vec3::new(0.0, 0.75, 0.0));
@@ -152,9 +189,12 @@ mod tests {
         // moves x back outside, which the course code leaves there.
         let mut p = one(DVec3::new(-0.001, -0.3, 0.5), Vec3::new(-1.0, -0.1, 0.0));
         let mut escaped = Vec::new();
-        apply_walls(&mut p, &unit_box([Wall::Reflect; 6]), 0.75, &mut escaped);
+        apply_walls(&mut p, &unit_box([Wall::Reflect; 6]), &mut escaped);
         let x = p.position[0];
-        assert!(x.cmpge(DVec3::ZERO).all() && x.cmple(DVec3::ONE).all(), "{x}");
+        assert!(
+            x.cmpge(DVec3::ZERO).all() && x.cmple(DVec3::ONE).all(),
+            "{x}"
+        );
     }
 
     #[test]
@@ -163,7 +203,7 @@ mod tests {
         walls[3] = Wall::Open;
         let mut p = one(DVec3::new(0.5, 1.2, 0.5), Vec3::new(0.0, 1.0, 0.0));
         let mut escaped = Vec::new();
-        assert_eq!(apply_walls(&mut p, &unit_box(walls), 0.75, &mut escaped), 1);
+        assert_eq!(apply_walls(&mut p, &unit_box(walls), &mut escaped), 1);
         assert!(escaped[0]);
     }
 
@@ -174,11 +214,15 @@ mod tests {
         let dt = 1e-3;
         leapfrog_start(&mut p, dt);
         for _ in 0..99 {
-            leapfrog_step(&mut p, dt);
+            leapfrog_step(&mut p, dt, dt);
         }
         // Leapfrog with vh from the start step: x_n = -a dt^2 n^2 / 2 exactly.
         let t = 100.0 * dt;
-        assert!((p.position[0].y + 5.0 * t * t).abs() < 1e-6, "{}", p.position[0].y);
+        assert!(
+            (p.position[0].y + 5.0 * t * t).abs() < 1e-6,
+            "{}",
+            p.position[0].y
+        );
         assert!((p.velocity[0].y + 10.0 * t as f32).abs() < 1e-4);
     }
 }

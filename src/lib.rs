@@ -11,6 +11,7 @@
 //! those stages in order; [`io`] writes VTK frames, and [`run`] drives a
 //! whole run for the [`cli`].
 
+pub mod bench;
 pub mod cli;
 pub mod density;
 pub mod error;
@@ -19,6 +20,7 @@ pub mod hash;
 pub mod integrate;
 pub mod io;
 pub mod kernel;
+pub mod measure;
 pub mod neighbors;
 pub mod particles;
 pub mod run;

@@ -1,7 +1,6 @@
-//! Consumes the spatial hash and produces, for each particle, the ranges of
-//! cell-sorted particles that can lie within the interaction radius; the
-//! density and force stages gather over them, and [`NeighborLists`] turns
-//! them into explicit lists.
+//! Consumes the spatial hash and the cell-sorted positions and produces each
+//! particle's list of neighbours within the interaction radius, which the
+//! density and force stages gather over.
 
 use std::ops::Range;
 
@@ -22,7 +21,11 @@ const OFFSETS: [I64Vec3; 27] = {
     let mut o = [I64Vec3::ZERO; 27];
     let mut n = 0;
     while n < 27 {
-        o[n] = I64Vec3::new((n % 3) as i64 - 1, ((n / 3) % 3) as i64 - 1, (n / 9) as i64 - 1);
+        o[n] = I64Vec3::new(
+            (n % 3) as i64 - 1,
+            ((n / 3) % 3) as i64 - 1,
+            (n / 9) as i64 - 1,
+        );
         n += 1;
     }
     o
@@ -74,9 +77,8 @@ impl StencilCache {
             // lower half: -1 and 0 (see `CellSize::TwoH`).
             let s = geometry.scaled(x);
             let upper = (s - s.floor()).cmpge(DVec3::splat(0.5));
-            let wanted = |o: I64Vec3| {
-                (0..3).all(|a| if upper.test(a) { o[a] >= 0 } else { o[a] <= 0 })
-            };
+            let wanted =
+                |o: I64Vec3| (0..3).all(|a| if upper.test(a) { o[a] >= 0 } else { o[a] <= 0 });
             self.select(wanted);
             &self.selected[..self.selected_len]
         }
@@ -93,29 +95,6 @@ impl StencilCache {
     }
 }
 
-/// Calls `visit(i, candidates)` for every particle `i` in parallel and stores
-/// the result in `out[i]`. `candidates` are the ranges of particles that can
-/// lie within the radius of `i` (`i` itself included); `visit` applies the
-/// exact distance test.
-pub fn gather<T: Send>(
-    hash: &SpatialHash,
-    positions: &[DVec3],
-    out: &mut [T],
-    visit: impl Fn(usize, &[Range<u32>]) -> T + Sync,
-) {
-    assert_eq!(out.len(), positions.len());
-    assert_eq!(hash.keys().len(), positions.len(), "hash built for other particles");
-    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
-        let mut cache = StencilCache::default();
-        let base = c * CHUNK;
-        for (k, o) in chunk.iter_mut().enumerate() {
-            let i = base + k;
-            let candidates = cache.candidates(hash, hash.keys()[i], positions[i]);
-            *o = visit(i, candidates);
-        }
-    });
-}
-
 /// The distance test every stage shares: `Some((x_i - x_j, r^2))` when
 /// `r^2 < radius^2`, computed as `f32` from the `f64` difference.
 #[inline(always)]
@@ -125,69 +104,112 @@ pub fn within(xi: DVec3, xj: DVec3, radius_squared: f32) -> Option<(glam::Vec3, 
     (r2 < radius_squared).then_some((d, r2))
 }
 
-/// Explicit neighbour lists in compressed sparse row form: the neighbours
-/// of particle `i` (itself excluded), in stencil order, are
-/// `indices[offsets[i]..offsets[i + 1]]`.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+/// The neighbours of every particle, rebuilt each step from the hash and
+/// then read by the density and force stages.
+///
+/// Particles are split into tasks of [`CHUNK`] consecutive (cell-sorted)
+/// particles; each task owns its lists in compressed sparse row form, so the
+/// lists are built in parallel without locks and kept between steps without
+/// reallocating. The neighbours of particle `i` (itself excluded) are in the
+/// fixed stencil order, then particle order, so every sum over them has the
+/// same order on any number of threads.
+#[derive(Clone, Debug, Default)]
 pub struct NeighborLists {
-    /// `len + 1` offsets into `indices`.
-    pub offsets: Vec<u32>,
-    /// Neighbour indices (cell-sorted particle indices).
-    pub indices: Vec<u32>,
+    chunks: Vec<ChunkLists>,
+    len: usize,
+}
+
+#[derive(Clone, Debug, Default)]
+struct ChunkLists {
+    /// `offsets[k]..offsets[k + 1]` index `indices` for local particle `k`.
+    offsets: Vec<u32>,
+    indices: Vec<u32>,
 }
 
 impl NeighborLists {
-    /// Builds the lists of every particle for interaction radius
+    /// The lists of every particle for interaction radius
     /// `hash.geometry.radius`.
     pub fn build(hash: &SpatialHash, positions: &[DVec3]) -> Self {
+        let mut lists = NeighborLists::default();
+        lists.rebuild(hash, positions);
+        lists
+    }
+
+    /// Rebuilds the lists in place for new positions (the hash must have
+    /// been built for them).
+    pub fn rebuild(&mut self, hash: &SpatialHash, positions: &[DVec3]) {
+        let n = positions.len();
+        assert_eq!(hash.keys().len(), n, "hash built for other particles");
         let r2 = (hash.geometry.radius as f32).powi(2);
-        let mut per_chunk: Vec<(Vec<u32>, Vec<u32>)> = Vec::new();
-        positions
-            .par_chunks(CHUNK)
+        self.chunks
+            .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
+        self.len = n;
+        self.chunks
+            .par_iter_mut()
             .enumerate()
-            .map(|(c, chunk)| {
+            .for_each(|(c, list)| {
+                list.offsets.clear();
+                list.indices.clear();
+                list.offsets.push(0);
                 let mut cache = StencilCache::default();
-                let mut counts = Vec::with_capacity(chunk.len());
-                let mut indices = Vec::new();
-                for (k, &xi) in chunk.iter().enumerate() {
-                    let i = c * CHUNK + k;
-                    let before = indices.len();
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let xi = positions[i];
                     for range in cache.candidates(hash, hash.keys()[i], xi) {
                         for j in range.clone() {
                             if j as usize != i && within(xi, positions[j as usize], r2).is_some() {
-                                indices.push(j);
+                                list.indices.push(j);
                             }
                         }
                     }
-                    counts.push((indices.len() - before) as u32);
+                    list.offsets.push(list.indices.len() as u32);
                 }
-                (counts, indices)
-            })
-            .collect_into_vec(&mut per_chunk);
-        let total: usize = per_chunk.iter().map(|c| c.1.len()).sum();
-        let mut lists = NeighborLists {
-            offsets: Vec::with_capacity(positions.len() + 1),
-            indices: Vec::with_capacity(total),
-        };
-        lists.offsets.push(0);
-        for (counts, indices) in per_chunk {
-            for n in counts {
-                let last = *lists.offsets.last().unwrap();
-                lists.offsets.push(last + n);
-            }
-            lists.indices.extend_from_slice(&indices);
-        }
-        lists
+            });
+    }
+
+    /// Calls `visit(i, neighbours_of_i)` for every particle in parallel and
+    /// stores the result in `out[i]`.
+    pub fn gather<T: Send>(&self, out: &mut [T], visit: impl Fn(usize, &[u32]) -> T + Sync) {
+        assert_eq!(out.len(), self.len, "lists built for other particles");
+        out.par_chunks_mut(CHUNK)
+            .zip(self.chunks.par_iter())
+            .enumerate()
+            .for_each(|(c, (chunk, list))| {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    let range = list.offsets[k] as usize..list.offsets[k + 1] as usize;
+                    *o = visit(c * CHUNK + k, &list.indices[range]);
+                }
+            });
     }
 
     /// The neighbours of particle `i`.
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.indices[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+        let list = &self.chunks[i / CHUNK];
+        let k = i % CHUNK;
+        &list.indices[list.offsets[k] as usize..list.offsets[k + 1] as usize]
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when there is no particle.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
     }
 
     /// Number of directed pairs.
     pub fn pair_count(&self) -> usize {
-        self.indices.len()
+        self.chunks.iter().map(|c| c.indices.len()).sum()
+    }
+
+    /// Bytes held by the lists.
+    pub fn allocated_bytes(&self) -> usize {
+        self.chunks
+            .iter()
+            .map(|c| (c.offsets.capacity() + c.indices.capacity()) * size_of::<u32>())
+            .sum::<usize>()
+            + self.chunks.capacity() * size_of::<ChunkLists>()
     }
 }
 

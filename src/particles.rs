@@ -113,7 +113,9 @@ impl Particles {
     /// Bytes held by the fields.
     pub fn allocated_bytes(&self) -> usize {
         self.position.capacity() * size_of::<DVec3>()
-            + (self.velocity.capacity() + self.half_velocity.capacity() + self.acceleration.capacity())
+            + (self.velocity.capacity()
+                + self.half_velocity.capacity()
+                + self.acceleration.capacity())
                 * size_of::<Vec3>()
             + self.density.capacity() * size_of::<f32>()
             + self.id.capacity() * size_of::<u32>()

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use crate::error::{Error, Result};
 use crate::io::series::Series;
 use crate::io::vtk::{Frame, write_vtu};
-use crate::scene::Scene;
+use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
 
 /// What a finished run did.
@@ -57,7 +57,10 @@ pub fn run(
     mut on_frame: impl FnMut(u32, &Simulation),
 ) -> Result<RunSummary> {
     let started = Instant::now();
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    std::fs::create_dir_all(out).map_err(|error| Error::OutputFolder {
+        path: out.to_path_buf(),
+        error,
+    })?;
     let mut sim = Simulation::new(scene);
     let initial_particles = sim.particles().len();
     let mut series = Series::new(out, &format!("{}.pvd", scene.name));
@@ -65,12 +68,8 @@ pub fn run(
     let mut particle_steps = 0u64;
     for frame in 0..scene.frames {
         if frame > 0 {
-            let steps = scene.frame_step(frame) - scene.frame_step(frame - 1);
             let t = Instant::now();
-            for _ in 0..steps {
-                particle_steps += sim.particles().len() as u64;
-                sim.step();
-            }
+            particle_steps += advance_to_frame(&mut sim, scene, frame);
             sim.refresh_density();
             stepping += t.elapsed();
         }
@@ -89,6 +88,29 @@ pub fn run(
         particle_steps,
         pvd: out.join(format!("{}.pvd", scene.name)),
     })
+}
+
+/// Steps `sim` until it reaches frame `frame` of the scene's cadence;
+/// returns the particle-steps taken.
+pub fn advance_to_frame(sim: &mut Simulation, scene: &Scene, frame: u32) -> u64 {
+    let mut particle_steps = 0;
+    match scene.cadence {
+        Cadence::Steps(_) => {
+            let target = scene.frame_step(frame).expect("a steps cadence");
+            while sim.steps() < target {
+                particle_steps += sim.particles().len() as u64;
+                sim.step();
+            }
+        }
+        Cadence::Interval(interval) => {
+            let target = frame as f64 * interval;
+            while sim.time() < target {
+                particle_steps += sim.particles().len() as u64;
+                sim.step_until(target);
+            }
+        }
+    }
+    particle_steps
 }
 
 /// Writes the current state as frame `frame` and lists it in `series`.

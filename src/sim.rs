@@ -3,26 +3,48 @@
 //! what the output stage writes.
 
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
 use crate::density;
 use crate::error::{Error, Result};
 use crate::forces::{self, CourseForce, ForceInput};
 use crate::hash::SpatialHash;
 use crate::integrate;
+use crate::integrate::Walls;
 use crate::kernel::CourseKernel;
+use crate::neighbors::NeighborLists;
 use crate::particles::Particles;
-use crate::scene::{Domain, Scene};
+use crate::scene::{Scene, TimeStep};
+
+/// The largest `|v|` of `vectors`, 0 for none.
+fn max_norm(vectors: &[Vec3]) -> f32 {
+    vectors
+        .par_iter()
+        .with_min_len(4096)
+        .map(|v| v.length_squared())
+        .reduce(|| 0.0, f32::max)
+        .sqrt()
+}
 
 /// A running simulation of one scene.
 #[derive(Clone, Debug)]
 pub struct Simulation {
     particles: Particles,
     hash: SpatialHash,
+    neighbors: NeighborLists,
     force: CourseForce,
-    domain: Domain,
-    restitution: f64,
-    time_step: f64,
+    walls: Walls,
+    time_step: TimeStep,
+    sound_speed: f64,
+    support_radius: f64,
+    /// The length of the last step (s): the variable-step leapfrog needs it.
+    last_dt: f64,
     time: f64,
+    /// Time and step count at the last step that ended on a limit: with a
+    /// fixed step, `time = base_time + (steps - base_steps) * dt` exactly,
+    /// without drift from summing.
+    base_time: f64,
+    base_steps: u64,
     steps: u64,
     /// True when `particles.density` and the hash belong to the current
     /// positions (after a frame's density refresh), so the next step can
@@ -52,11 +74,16 @@ impl Simulation {
         let mut sim = Simulation {
             particles,
             hash: SpatialHash::new(scene.cell_geometry(), scene.hash),
+            neighbors: NeighborLists::default(),
             force,
-            domain: scene.domain,
-            restitution: scene.restitution,
+            walls: Walls::new(scene.domain, scene.restitution),
             time_step: scene.time_step,
+            sound_speed: scene.sound_speed(),
+            support_radius: scene.support_radius,
+            last_dt: 0.0,
             time: 0.0,
+            base_time: 0.0,
+            base_steps: 0,
             steps: 0,
             density_current: false,
             removed: 0,
@@ -88,26 +115,55 @@ impl Simulation {
     /// 1. sort: every particle's cell key, then a radix sort into cell order
     ///    (every field moves, through `Particles::permute`);
     /// 2. hash: the table of occupied cells and their particle ranges;
-    /// 3. density: the poly6 sum over neighbours;
-    /// 4. forces: pressure, viscosity and gravity;
-    /// 5. integrate: the leapfrog (its start step the first time), then the
+    /// 3. neighbours: each particle's list, from the 27 (or 8) cells around
+    ///    it;
+    /// 4. density: the poly6 sum over the lists;
+    /// 5. forces: pressure, viscosity and gravity over the lists;
+    /// 6. integrate: the leapfrog (its start step the first time), then the
     ///    walls;
-    /// 6. remove the particles that left through open sides.
+    /// 7. remove the particles that left through open sides.
     ///
-    /// Stages 1-3 are skipped when a frame already ran them at these
-    /// positions ([`Simulation::refresh_density`]).
+    /// Stages 1-4 are skipped when a frame already ran them at these
+    /// positions ([`Simulation::refresh_density`]). The step length follows
+    /// the scene's [`TimeStep`] rule.
     pub fn step(&mut self) {
+        self.step_until(f64::INFINITY);
+    }
+
+    /// Like [`Simulation::step`], but shortens the step so that it does not
+    /// pass time `limit` (s); a step that reaches it ends exactly on it.
+    pub fn step_until(&mut self, limit: f64) {
         if !self.density_current {
             self.hash.sort(&mut self.particles);
             self.hash.build();
+            self.neighbors.rebuild(&self.hash, &self.particles.position);
             self.compute_density();
         }
         self.compute_forces();
-        self.integrate();
+        self.integrate(limit);
         self.remove_escaped();
     }
 
-    /// Runs stages 1-3 of [`Simulation::step`] at the current positions, so
+    /// The step the scene's rule allows in the current state (s).
+    pub fn stable_time_step(&self) -> f64 {
+        match self.time_step {
+            TimeStep::Fixed(dt) => dt,
+            TimeStep::Auto { cfl } => {
+                let h = self.support_radius;
+                let v_max = max_norm(&self.particles.velocity) as f64;
+                let a_max = max_norm(&self.particles.acceleration) as f64;
+                let courant = cfl * h / (self.sound_speed + v_max);
+                let force = if a_max > 0.0 {
+                    cfl * (h / a_max).sqrt()
+                } else {
+                    f64::INFINITY
+                };
+                courant.min(force)
+            }
+        }
+    }
+
+    /// Runs stages 1-4 of [`Simulation::step`] at the current positions, so
     /// that [`Simulation::particles`] holds their densities (what a frame
     /// shows). Does nothing when they are current already.
     pub fn refresh_density(&mut self) {
@@ -116,13 +172,14 @@ impl Simulation {
         }
         self.hash.sort(&mut self.particles);
         self.hash.build();
+        self.neighbors.rebuild(&self.hash, &self.particles.position);
         self.compute_density();
     }
 
     fn compute_density(&mut self) {
         let p = &mut self.particles;
         density::compute(
-            &self.hash,
+            &self.neighbors,
             &p.position,
             self.force.mass,
             &self.force.kernel,
@@ -138,27 +195,40 @@ impl Simulation {
             velocity: &p.velocity,
             density: &p.density,
         };
-        forces::compute(&self.hash, &input, &self.force, &mut p.acceleration);
+        forces::compute(&self.neighbors, &input, &self.force, &mut p.acceleration);
     }
 
-    fn integrate(&mut self) {
+    fn integrate(&mut self, limit: f64) {
+        let mut dt = self.stable_time_step();
+        // Within a part in 10^9 of the limit, end on it: a frame interval
+        // that is a multiple of `dt` must not leave a sliver of a step.
+        let reaches = self.time + dt * (1.0 + 1e-9) >= limit;
+        if reaches {
+            dt = limit - self.time;
+        }
         if self.steps == 0 {
-            integrate::leapfrog_start(&mut self.particles, self.time_step);
+            integrate::leapfrog_start(&mut self.particles, dt);
         } else {
-            integrate::leapfrog_step(&mut self.particles, self.time_step);
+            integrate::leapfrog_step(&mut self.particles, self.last_dt, dt);
         }
         self.steps += 1;
-        self.time = self.steps as f64 * self.time_step;
+        self.last_dt = dt;
+        self.time = match self.time_step {
+            _ if reaches => {
+                self.base_time = limit;
+                self.base_steps = self.steps;
+                limit
+            }
+            TimeStep::Fixed(fixed) => {
+                self.base_time + (self.steps - self.base_steps) as f64 * fixed
+            }
+            TimeStep::Auto { .. } => self.time + dt,
+        };
         self.density_current = false;
     }
 
     fn remove_escaped(&mut self) {
-        let escaped = integrate::apply_walls(
-            &mut self.particles,
-            &self.domain,
-            self.restitution,
-            &mut self.escaped,
-        );
+        let escaped = integrate::apply_walls(&mut self.particles, &self.walls, &mut self.escaped);
         if escaped > 0 {
             let keep: Vec<bool> = self.escaped.iter().map(|&e| !e).collect();
             self.particles.retain(&keep);
@@ -199,6 +269,11 @@ impl Simulation {
     pub fn particles_mut(&mut self) -> &mut Particles {
         self.density_current = false;
         &mut self.particles
+    }
+
+    /// The neighbour lists as the last stage 3 built them.
+    pub fn neighbors(&self) -> &NeighborLists {
+        &self.neighbors
     }
 
     /// The spatial hash as the last stage 2 built it.
@@ -244,17 +319,19 @@ impl Simulation {
 
     /// Largest speed (m/s).
     pub fn max_speed(&self) -> f32 {
-        self.particles
-            .velocity
-            .iter()
-            .map(|v: &Vec3| v.length())
-            .fold(0.0, f32::max)
+        max_norm(&self.particles.velocity)
+    }
+
+    /// The length of the last step (s).
+    pub fn last_time_step(&self) -> f64 {
+        self.last_dt
     }
 
     /// Bytes held by the particle state, the hash and every per-step buffer.
     pub fn allocated_bytes(&self) -> usize {
         self.particles.allocated_bytes()
             + self.hash.allocated_bytes()
+            + self.neighbors.allocated_bytes()
             + self.escaped.capacity() * size_of::<bool>()
     }
 }

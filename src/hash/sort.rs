@@ -35,8 +35,7 @@ impl KeySorter {
         let varying = all_or ^ all_and;
 
         self.pairs.clear();
-        self.pairs
-            .extend(keys.iter().copied().zip(0..n as u32));
+        self.pairs.extend(keys.iter().copied().zip(0..n as u32));
         self.scratch.resize(n, (0, 0));
         for pass in 0..(64 / DIGIT_BITS) {
             let shift = pass * DIGIT_BITS;

@@ -326,7 +326,9 @@ mod tests {
         let keys: Vec<u64> = (0..100).map(|k| k * 7919 + 3).collect();
         t.rebuild(
             keys.len(),
-            keys.iter().enumerate().map(|(i, &k)| (k, i as u32 * 2, i as u32 * 2 + 2)),
+            keys.iter()
+                .enumerate()
+                .map(|(i, &k)| (k, i as u32 * 2, i as u32 * 2 + 2)),
         );
         for (i, &k) in keys.iter().enumerate() {
             assert_eq!(t.find(k), Some(i as u32 * 2..i as u32 * 2 + 2));
@@ -371,7 +373,10 @@ mod tests {
             }
             let (missing, probes) = t.find_counting(5 + 128 * 64);
             assert_eq!(missing, None);
-            assert_eq!(probes, 65, "a miss walks the whole cluster and one free slot");
+            assert_eq!(
+                probes, 65,
+                "a miss walks the whole cluster and one free slot"
+            );
         }
     }
 

@@ -127,7 +127,10 @@ mod tests {
         })
         .unwrap_err();
         match err {
-            Error::Io { path: p, source } => {
+            Error::Io {
+                path: p,
+                error: source,
+            } => {
                 assert_eq!(p, path);
                 assert_eq!(source.to_string(), "simulated failure");
             }
@@ -143,7 +146,7 @@ mod tests {
         let path = dir.path().join("no_such_folder").join("out.txt");
         let err = write_atomic(&path, |w| w.write_all(b"x")).unwrap_err();
         assert!(
-            matches!(&err, Error::Io { path: p, source } if *p == path
+            matches!(&err, Error::Io { path: p, error: source } if *p == path
                 && source.kind() == std::io::ErrorKind::NotFound),
             "got {err:?}"
         );

@@ -19,7 +19,8 @@ pub struct SceneFile {
     pub description: Option<S<String>>,
     pub model: Option<S<ModelName>>,
     pub h: Option<S<f64>>,
-    pub dt: Option<S<f64>>,
+    pub dt: Option<S<DtFile>>,
+    pub cfl: Option<S<f64>>,
     pub rho0: Option<S<f64>>,
     pub k: Option<S<f64>>,
     pub mu: Option<S<f64>>,
@@ -31,10 +32,19 @@ pub struct SceneFile {
     pub cell_size: Option<S<CellSize>>,
     pub frames: Option<S<i64>>,
     pub steps_per_frame: Option<S<i64>>,
+    pub frame_interval: Option<S<f64>>,
     pub domain: Option<S<DomainFile>>,
     pub hash: Option<S<HashFile>>,
     #[serde(default)]
     pub body: Vec<S<BodyFile>>,
+}
+
+/// `dt`: seconds, or the word `auto`.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum DtFile {
+    Seconds(f64),
+    Word(String),
 }
 
 /// The physics model.
@@ -62,38 +72,9 @@ pub enum LatticeName {
 pub struct DomainFile {
     pub min: Option<S<[f64; 3]>>,
     pub max: Option<S<[f64; 3]>>,
-    pub walls: Option<S<WallsFile>>,
-}
-
-/// One rule for every side, or a table of sides.
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
-pub enum WallsFile {
-    All(WallName),
-    Sides(SidesFile),
-}
-
-/// `[domain.walls]`: a rule per side; `default` for the sides not named.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SidesFile {
-    pub default: Option<WallName>,
-    pub x_min: Option<WallName>,
-    pub x_max: Option<WallName>,
-    pub y_min: Option<WallName>,
-    pub y_max: Option<WallName>,
-    pub z_min: Option<WallName>,
-    pub z_max: Option<WallName>,
-}
-
-/// What a side of the domain does to a particle that crosses it.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum WallName {
-    /// The course's damped reflection.
-    Reflect,
-    /// The particle leaves the simulation and is counted.
-    Open,
+    /// A rule name for all sides, or a table of sides: checked by hand, so
+    /// that the message can name the side and the rule.
+    pub walls: Option<S<toml::Value>>,
 }
 
 /// `[hash]`.

@@ -30,7 +30,11 @@ pub struct FillError {
 
 /// The lattice coordinates along `axis` that lie in `[lo, hi]`.
 fn axis_coordinates(scene: &Scene, axis: usize, lo: f64, hi: f64) -> Vec<f64> {
-    let (dmin, dmax, s) = (scene.domain.min[axis], scene.domain.max[axis], scene.spacing);
+    let (dmin, dmax, s) = (
+        scene.domain.min[axis],
+        scene.domain.max[axis],
+        scene.spacing,
+    );
     match scene.lattice {
         Lattice::Course => {
             // The course code: `for (float x = min; x < max; x += hh)`.

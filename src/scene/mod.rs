@@ -17,14 +17,13 @@ use std::path::Path;
 use glam::DVec3;
 use serde::Deserialize;
 
-pub use crate::hash::CellSize;
 use crate::error::SceneError;
 use crate::hash::CellGeometry;
+pub use crate::hash::CellSize;
 use crate::hash::morton;
 use crate::hash::table::{MAX_LOAD_LIMIT, TableConfig};
 use file::{
-    AxisName, BodyFile, DomainFile, LatticeName, ModelName, S, SceneFile, ShapeName, WallName,
-    WallsFile,
+    AxisName, BodyFile, DomainFile, DtFile, LatticeName, ModelName, S, SceneFile, ShapeName,
 };
 pub use fill::InitialState;
 
@@ -152,7 +151,9 @@ impl Shape {
         match *self {
             Shape::Box { min, max } => (max - min).element_product(),
             Shape::Sphere { radius, .. } => 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
-            Shape::Cylinder { radius, length, .. } => std::f64::consts::PI * radius * radius * length,
+            Shape::Cylinder { radius, length, .. } => {
+                std::f64::consts::PI * radius * radius * length
+            }
         }
     }
 }
@@ -164,6 +165,32 @@ pub struct Body {
     pub shape: Shape,
     /// Initial velocity (m/s).
     pub velocity: DVec3,
+}
+
+/// How long a step is.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum TimeStep {
+    /// The same step every time (s).
+    Fixed(f64),
+    /// The largest stable step for the current state:
+    /// `dt = min(cfl * h / (c0 + v_max), cfl * sqrt(h / a_max))`, the
+    /// Courant condition on the sound speed `c0` plus the fastest particle
+    /// and the force condition of Monaghan (1992, ARA&A 30:543, sec. 10),
+    /// clamped so that frames by interval fall at exact times.
+    Auto {
+        /// Safety factor of both conditions (default 0.25).
+        cfl: f64,
+    },
+}
+
+/// When output frames are written. Frame 0 is always the initial state.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Cadence {
+    /// Every so many steps, with the course code's count: frame `k >= 1`
+    /// comes after `1 + k * steps` steps (its leapfrog start step counts).
+    Steps(u32),
+    /// Every so many simulated seconds: frame `k` at exactly `k * interval`.
+    Interval(f64),
 }
 
 /// A validated scene: every rule holds, derived quantities are computed.
@@ -179,8 +206,8 @@ pub struct Scene {
     pub model: Model,
     /// Support radius `h` (m): particles interact when closer than it.
     pub support_radius: f64,
-    /// Time step `dt` (s).
-    pub time_step: f64,
+    /// The time step rule.
+    pub time_step: TimeStep,
     /// Reference density `rho0` (kg/m^3).
     pub rest_density: f64,
     /// Bulk modulus `k` (Pa) of the course equation of state.
@@ -201,9 +228,8 @@ pub struct Scene {
     pub cell_size: CellSize,
     /// Output frames, frame 0 (the initial state) included.
     pub frames: u32,
-    /// Steps between frames (the first frame after it gets one more: the
-    /// course code's leapfrog start step).
-    pub steps_per_frame: u32,
+    /// When frames are written.
+    pub cadence: Cadence,
     /// The domain and its walls.
     pub domain: Domain,
     /// Hash function, probing and maximum load of the cell table.
@@ -260,10 +286,11 @@ impl Scene {
         overrides: &[String],
     ) -> Result<Scene, SceneError> {
         let mut source = overrides::Source::new(origin, text);
-        let table = toml::de::DeTable::parse(text).map_err(|e| source.toml_error(&e))?;
+        let table = toml::de::DeTable::parse(text).map_err(|e| source.toml_error(&e, None))?;
         let table = source.apply(table, overrides)?;
+        let keys = table.get_ref().clone();
         let file = SceneFile::deserialize(toml::de::Deserializer::from(table))
-            .map_err(|e| source.toml_error(&e))?;
+            .map_err(|e| source.toml_error(&e, Some(&keys)))?;
         Validator { source: &source }.scene(file, default_name)
     }
 
@@ -281,14 +308,23 @@ impl Scene {
         )
     }
 
-    /// Simulated time (s) of output frame `frame`, following the course
-    /// cadence: frame 0 is the initial state, frame `k >= 1` comes after
-    /// `1 + k * steps_per_frame` steps.
-    pub fn frame_step(&self, frame: u32) -> u64 {
-        if frame == 0 {
-            0
-        } else {
-            1 + frame as u64 * self.steps_per_frame as u64
+    /// The step count after which frame `frame` is written, for a
+    /// [`Cadence::Steps`] scene: 0 for frame 0 (the initial state), and
+    /// `1 + frame * steps` after it (the course code's count). `None` for a
+    /// [`Cadence::Interval`] scene.
+    pub fn frame_step(&self, frame: u32) -> Option<u64> {
+        match self.cadence {
+            Cadence::Steps(_) if frame == 0 => Some(0),
+            Cadence::Steps(n) => Some(1 + frame as u64 * n as u64),
+            Cadence::Interval(_) => None,
+        }
+    }
+
+    /// The speed of sound `c0` of the model (m/s). The course's equation of
+    /// state `p = k (rho - rho0)` gives `c0 = sqrt(dp/drho) = sqrt(k)`.
+    pub fn sound_speed(&self) -> f64 {
+        match self.model {
+            Model::Course => self.bulk_modulus.sqrt(),
         }
     }
 }
@@ -331,7 +367,10 @@ impl Validator<'_> {
         let x = *v.get_ref();
         self.finite(key, &v, &[x])?;
         if !(lo..=hi).contains(&x) {
-            return Err(self.error(v.span(), format!("`{key}` must lie in [{lo}, {hi}], got {x}")));
+            return Err(self.error(
+                v.span(),
+                format!("`{key}` must lie in [{lo}, {hi}], got {x}"),
+            ));
         }
         Ok(x)
     }
@@ -347,7 +386,10 @@ impl Validator<'_> {
         if x < 1 || x > u32::MAX as i64 {
             return Err(self.error(
                 v.span(),
-                format!("`{key}` must be a whole number from 1 to {}, got {x}", u32::MAX),
+                format!(
+                    "`{key}` must be a whole number from 1 to {}, got {x}",
+                    u32::MAX
+                ),
             ));
         }
         Ok(x as u32)
@@ -358,7 +400,9 @@ impl Validator<'_> {
             Some(n) => {
                 let s = n.get_ref().clone();
                 if s.is_empty()
-                    || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+                    || !s
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
                 {
                     return Err(self.error(
                         n.span(),
@@ -369,16 +413,54 @@ impl Validator<'_> {
             }
             None => default_name
                 .chars()
-                .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
                 .collect(),
         };
         let model = match f.model.map(|m| *m.get_ref()) {
             None | Some(ModelName::Course) => Model::Course,
         };
         let h = self.positive("h", f.h, 0.05)?;
-        let dt = self.positive("dt", f.dt, 1e-4)?;
         let rho0 = self.positive("rho0", f.rho0, 1000.0)?;
-        let k = self.positive("k", f.k, 1000.0)?;
+        let k = self.in_closed("k", f.k, 1000.0, 0.0, f64::MAX)?;
+        let cfl_span = f.cfl.as_ref().map(|c| c.span());
+        let cfl = self.in_closed("cfl", f.cfl, 0.25, 0.0, 1.0)?;
+        if cfl == 0.0 {
+            return Err(self.error(cfl_span.unwrap(), "`cfl` must be > 0, got 0".into()));
+        }
+        let time_step = match f.dt {
+            None => TimeStep::Fixed(1e-4),
+            Some(dt) => {
+                let span = dt.span();
+                match dt.into_inner() {
+                    DtFile::Seconds(x) => {
+                        TimeStep::Fixed(self.positive("dt", Some(S::new(span, x)), 0.0)?)
+                    }
+                    DtFile::Word(w) if w == "auto" => {
+                        if k == 0.0 {
+                            return Err(self.error(
+                                span,
+                                "`dt = \"auto\"` needs a positive speed of sound, but `k = 0` \
+                                 gives none: set `k` > 0 or a fixed `dt`"
+                                    .into(),
+                            ));
+                        }
+                        TimeStep::Auto { cfl }
+                    }
+                    DtFile::Word(w) => {
+                        return Err(self.error(
+                            span,
+                            format!("`dt` must be a time in seconds or \"auto\", got {w:?}"),
+                        ));
+                    }
+                }
+            }
+        };
         let mu = self.in_closed("mu", f.mu, 0.1, 0.0, f64::MAX)?;
         let mass = match f.mass {
             None => None,
@@ -396,7 +478,21 @@ impl Validator<'_> {
         };
         let cell_size = f.cell_size.map(|c| *c.get_ref()).unwrap_or_default();
         let frames = self.count("frames", f.frames, 120)?;
-        let steps_per_frame = self.count("steps_per_frame", f.steps_per_frame, 100)?;
+        let cadence = match (f.steps_per_frame, f.frame_interval) {
+            (Some(steps), Some(interval)) => {
+                return Err(self.error(
+                    interval.span(),
+                    format!(
+                        "give `steps_per_frame` (here {}) or `frame_interval`, not both",
+                        steps.get_ref()
+                    ),
+                ));
+            }
+            (None, Some(interval)) => {
+                Cadence::Interval(self.positive("frame_interval", Some(interval), 0.0)?)
+            }
+            (steps, None) => Cadence::Steps(self.count("steps_per_frame", steps, 100)?),
+        };
         let domain_span = f.domain.as_ref().map(|d| d.span());
         let domain = self.domain(f.domain)?;
         let hash = match f.hash {
@@ -430,13 +526,13 @@ impl Validator<'_> {
         if let Err((axis, coordinate, cell)) = geometry.check_box(domain.min, domain.max) {
             let axis = ["x", "y", "z"][axis];
             let message = format!(
-                    "the domain is too large for the spatial hash: on axis {axis}, {coordinate} m \
+                "the domain is too large for the spatial hash: on axis {axis}, {coordinate} m \
                      lies in cell {cell} of side {:.6} m, but the Morton key holds {} cells per \
                      axis (cells {} to {} around the domain centre, one kept free on each side); \
                      use a smaller domain or a larger `h`",
-                    geometry.cell_side,
-                    1u64 << morton::BITS_PER_AXIS,
-                    morton::MIN_CELL + 1,
+                geometry.cell_side,
+                1u64 << morton::BITS_PER_AXIS,
+                morton::MIN_CELL + 1,
                 morton::MAX_CELL - 1
             );
             return Err(match domain_span {
@@ -448,7 +544,7 @@ impl Validator<'_> {
             let steps = ((domain.max - domain.min) / spacing).max_element();
             if steps > COURSE_LATTICE_MAX_STEPS {
                 let message = format!(
-                        "`lattice = \"course\"` accumulates coordinates in f32 and allows at most \
+                    "`lattice = \"course\"` accumulates coordinates in f32 and allows at most \
                          {COURSE_LATTICE_MAX_STEPS} spacings across the domain, got {steps:.0}; \
                          set `lattice = \"exact\"`"
                 );
@@ -460,9 +556,9 @@ impl Validator<'_> {
         }
 
         if f.body.is_empty() {
-            return Err(self.source.general(
-                "the scene has no `[[body]]`, so no particles: add at least one".into(),
-            ));
+            return Err(self
+                .source
+                .general("the scene has no `[[body]]`, so no particles: add at least one".into()));
         }
         let mut bodies = Vec::new();
         let mut spans = Vec::new();
@@ -477,7 +573,7 @@ impl Validator<'_> {
             origin: self.source.origin.clone(),
             model,
             support_radius: h,
-            time_step: dt,
+            time_step,
             rest_density: rho0,
             bulk_modulus: k,
             viscosity: mu,
@@ -488,7 +584,7 @@ impl Validator<'_> {
             lattice,
             cell_size,
             frames,
-            steps_per_frame,
+            cadence,
             domain,
             hash,
             bodies,
@@ -526,20 +622,52 @@ impl Validator<'_> {
                 ),
             ));
         }
-        let rule = |w: WallName| match w {
-            WallName::Reflect => Wall::Reflect,
-            WallName::Open => Wall::Open,
-        };
-        let walls = match d.walls.map(|w| w.into_inner()) {
+        let walls = match d.walls {
             None => [Wall::Reflect; 6],
-            Some(WallsFile::All(w)) => [rule(w); 6],
-            Some(WallsFile::Sides(s)) => {
-                let default = s.default.map(rule).unwrap_or(Wall::Reflect);
-                [s.x_min, s.x_max, s.y_min, s.y_max, s.z_min, s.z_max]
-                    .map(|w| w.map(rule).unwrap_or(default))
-            }
+            Some(w) => self.walls(w)?,
         };
         Ok(Domain { min, max, walls })
+    }
+
+    fn walls(&self, w: S<toml::Value>) -> Result<[Wall; 6], SceneError> {
+        const SIDES: [&str; 6] = ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"];
+        let span = w.span();
+        let rule = |key: &str, v: &toml::Value| match v.as_str() {
+            Some("reflect") => Ok(Wall::Reflect),
+            Some("open") => Ok(Wall::Open),
+            _ => Err(self.error(
+                span.clone(),
+                format!("`{key}` must be \"reflect\" or \"open\", got {v}"),
+            )),
+        };
+        match w.get_ref() {
+            toml::Value::Table(t) => {
+                if let Some(bad) = t
+                    .keys()
+                    .find(|k| *k != "default" && !SIDES.contains(&k.as_str()))
+                {
+                    return Err(self.error(
+                        span,
+                        format!(
+                            "`domain.walls` has no side `{bad}`; the sides are default, {}",
+                            SIDES.join(", ")
+                        ),
+                    ));
+                }
+                let default = match t.get("default") {
+                    Some(v) => rule("domain.walls.default", v)?,
+                    None => Wall::Reflect,
+                };
+                let mut walls = [default; 6];
+                for (wall, side) in walls.iter_mut().zip(SIDES) {
+                    if let Some(v) = t.get(side) {
+                        *wall = rule(&format!("domain.walls.{side}"), v)?;
+                    }
+                }
+                Ok(walls)
+            }
+            v => Ok([rule("domain.walls", v)?; 6]),
+        }
     }
 
     fn body(
@@ -560,10 +688,7 @@ impl Validator<'_> {
         };
         let refuse = |key: &str, v: Option<Range<usize>>| -> Result<(), SceneError> {
             match v {
-                Some(s) => Err(self.error(
-                    s,
-                    format!("{label} does not take `{key}`"),
-                )),
+                Some(s) => Err(self.error(s, format!("{label} does not take `{key}`"))),
                 None => Ok(()),
             }
         };

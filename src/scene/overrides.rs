@@ -62,11 +62,21 @@ impl Source {
         }
     }
 
-    /// A TOML syntax or type error.
-    pub fn toml_error(&self, e: &toml::de::Error) -> SceneError {
+    /// A TOML syntax or type error. With `table`, the key whose value the
+    /// error points at is named: serde's messages ("unknown variant `cube`")
+    /// do not say which key they are about.
+    pub fn toml_error(&self, e: &toml::de::Error, table: Option<&DeTable<'_>>) -> SceneError {
         let message = e.message().trim().to_string();
         match e.span() {
-            Some(span) => self.error(span, message),
+            Some(span) => {
+                let key = table.and_then(|t| key_at(t, &span, ""));
+                match key {
+                    Some(k) if !message.contains(&format!("`{k}`")) => {
+                        self.error(span, format!("`{k}`: {message}"))
+                    }
+                    _ => self.error(span, message),
+                }
+            }
             None => self.general(message),
         }
     }
@@ -94,7 +104,7 @@ impl Source {
             };
             let Some((key, value)) = arg.split_once('=') else {
                 return Err(bad(
-                    "an override must read KEY=VALUE, e.g. `--set h=0.025`".into(),
+                    "an override must read KEY=VALUE, e.g. `--set h=0.025`".into()
                 ));
             };
             let (key, value) = (key.trim(), value.trim());
@@ -123,6 +133,33 @@ impl Source {
     }
 }
 
+/// The dotted path of the innermost key whose value spans `span`.
+fn key_at(table: &DeTable<'_>, span: &Range<usize>, prefix: &str) -> Option<String> {
+    table.iter().find_map(|(k, v)| {
+        let path = if prefix.is_empty() {
+            k.get_ref().to_string()
+        } else {
+            format!("{prefix}.{}", k.get_ref())
+        };
+        value_key_at(v, span, path)
+    })
+}
+
+fn value_key_at(v: &Spanned<DeValue<'_>>, span: &Range<usize>, path: String) -> Option<String> {
+    // Containers are searched whatever their own span (an array of tables
+    // spans only its first header); a leaf must contain the error.
+    let inner = match v.get_ref() {
+        DeValue::Table(t) => key_at(t, span, &path),
+        DeValue::Array(items) => items
+            .iter()
+            .enumerate()
+            .find_map(|(i, item)| value_key_at(item, span, format!("{path}.{i}"))),
+        _ => None,
+    };
+    let vs = v.span();
+    inner.or_else(|| (span.start >= vs.start && span.end <= vs.end).then_some(path))
+}
+
 /// Sets `path[depth..]` below `node` to `value`, creating tables on the way;
 /// a numeric part indexes an array (`body.0.radius`).
 fn set<'t>(
@@ -140,14 +177,23 @@ fn set<'t>(
             .or_insert_with(|| Spanned::new(span.clone(), DeValue::Table(DeTable::new()))),
         DeValue::Array(items) => {
             let n = items.len();
-            let index: usize = part.parse().map_err(|_| {
-                format!("`{}` is an array: `{part}` must be an index", here())
-            })?;
+            let index: usize = part
+                .parse()
+                .map_err(|_| format!("`{}` is an array: `{part}` must be an index", here()))?;
             items.get_mut(index).ok_or_else(|| {
-                format!("`{}` has {n} entries, so index {index} does not exist", here())
+                format!(
+                    "`{}` has {n} entries, so index {index} does not exist",
+                    here()
+                )
             })?
         }
-        _ => return Err(format!("`{}` is not a table, so `{}` cannot be set", here(), path.join("."))),
+        _ => {
+            return Err(format!(
+                "`{}` is not a table, so `{}` cannot be set",
+                here(),
+                path.join(".")
+            ));
+        }
     };
     if depth + 1 == path.len() {
         *child = value;

@@ -1,0 +1,445 @@
+//! Consumes the built `sparsph` binary, run on the built-in scenes and on
+//! scene files written to temporary folders, and produces checks of what it
+//! writes (frames, series, summary line, help, scene list) and of how it
+//! refuses bad input: exit code 2, one `sparsph: ...` message naming the
+//! file, the key and the place, no panic, and no output folder.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// Runs the binary with `args` in the folder `cwd`.
+fn sparsph(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sparsph"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the sparsph binary starts")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// The names of the entries of `dir`, sorted.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// The 1-based line of byte `offset` of `text`.
+fn line_at(text: &str, offset: usize) -> usize {
+    text[..offset].matches('\n').count() + 1
+}
+
+/// The 1-based line of the first `marker` in `text`.
+fn line_of(text: &str, marker: &str) -> usize {
+    let offset = text
+        .find(marker)
+        .unwrap_or_else(|| panic!("{marker:?} not in the scene"));
+    line_at(text, offset)
+}
+
+/// True when `message` holds `FILE:LINE:COL` for some column.
+fn names_line(message: &str, file: &str, line: usize) -> bool {
+    let place = format!("{file}:{line}:");
+    message
+        .match_indices(&place)
+        .any(|(i, m)| message[i + m.len()..].starts_with(|c: char| c.is_ascii_digit()))
+}
+
+/// A valid scene: the unit box with one small box of water, short enough
+/// to run in a moment. Bad scenes below are this text with one change.
+const GOOD: &str = r#"name = "good"
+h = 0.05
+dt = 1e-4
+frames = 2
+steps_per_frame = 2
+
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0, 1.0, 1.0]
+
+[[body]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.2, 0.2]
+"#;
+
+/// What a refusal must say besides the common rules.
+struct Refusal<'a> {
+    /// Texts the message must contain (the key, the rule, the origin).
+    names: &'a [&'a str],
+    /// Where in the scene text the message must point, as `FILE:LINE:COL`:
+    /// the line of the first occurrence of this marker, any column.
+    at: Option<&'a str>,
+}
+
+/// Runs `sparsph run [scene.toml] --out out extra...` in a fresh folder that
+/// holds only `scene` (when given) and checks the refusal: exit code 2, one
+/// stderr message starting `sparsph:` and naming everything in `expect`, no panic, nothing on stdout, and nothing
+/// created: the folder afterwards holds only the scene file.
+fn assert_refused(scene: Option<&str>, extra: &[&str], expect: Refusal) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    if let Some(text) = scene {
+        std::fs::write(dir.path().join("scene.toml"), text).unwrap();
+    }
+    let before = entries(dir.path());
+    let mut args = vec!["run"];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--out", "out"]);
+    let output = sparsph(dir.path(), &args);
+    let stderr = text(&output.stderr);
+    let context = format!("sparsph {args:?} printed {stderr:?}");
+    assert_eq!(output.status.code(), Some(2), "{context}");
+    assert!(stderr.starts_with("sparsph: "), "{context}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {context}");
+    assert!(!stderr.contains("panicked"), "{context}");
+    assert!(
+        output.stdout.is_empty(),
+        "{context}; stdout {:?}",
+        text(&output.stdout)
+    );
+    for name in expect.names {
+        assert!(stderr.contains(name), "names {name:?}: {context}");
+    }
+    if let Some(marker) = expect.at {
+        let line = line_of(scene.unwrap(), marker);
+        assert!(
+            names_line(&stderr, "scene.toml", line),
+            "does not point at line {line}: {context}"
+        );
+    }
+    assert!(
+        !dir.path().join("out").exists(),
+        "out was created: {context}"
+    );
+    assert_eq!(entries(dir.path()), before, "files were created: {context}");
+    stderr
+}
+
+/// Refuses `scene` given as `scene.toml`, naming that file and `names`.
+fn assert_scene_refused(scene: &str, names: &[&str], at: Option<&str>) -> String {
+    let mut names = names.to_vec();
+    names.push("scene.toml");
+    assert_refused(Some(scene), &["scene.toml"], Refusal { names: &names, at })
+}
+
+/// `GOOD` with `from` replaced by `to` (which must occur).
+fn good_with(from: &str, to: &str) -> String {
+    assert!(GOOD.contains(from), "{from:?} not in GOOD");
+    GOOD.replacen(from, to, 1)
+}
+
+/// `GOOD` without its body, followed by `bodies`.
+fn good_with_bodies(bodies: &str) -> String {
+    let head = &GOOD[..GOOD.find("[[body]]").unwrap()];
+    format!("{head}{bodies}")
+}
+
+#[test]
+fn good_scene_file_runs_and_writes_its_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("scene.toml"), GOOD).unwrap();
+    let output = sparsph(dir.path(), &["run", "scene.toml", "--out", "out"]);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    assert_eq!(
+        entries(&dir.path().join("out")),
+        ["good.pvd", "good_0000.vtu", "good_0001.vtu"],
+        "the refusals below start from a scene that runs"
+    );
+}
+
+#[test]
+fn short_dam_break_run_writes_three_frames_a_series_and_one_summary_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("frames");
+    let output = sparsph(
+        dir.path(),
+        &[
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--frames",
+            "3",
+            "--steps-per-frame",
+            "5",
+            "--threads",
+            "2",
+        ],
+    );
+    let stdout = text(&output.stdout);
+    assert_eq!(output.status.code(), Some(0), "{}", text(&output.stderr));
+    assert_eq!(
+        entries(&out),
+        [
+            "dam_break.pvd",
+            "dam_break_0000.vtu",
+            "dam_break_0001.vtu",
+            "dam_break_0002.vtu"
+        ]
+    );
+    let pvd = std::fs::read_to_string(out.join("dam_break.pvd")).unwrap();
+    for frame in 0..3 {
+        let file = format!("dam_break_{frame:04}.vtu");
+        assert!(pvd.contains(&format!("\"{file}\"")), "{file} not in {pvd}");
+        let vtu = std::fs::read_to_string(out.join(&file)).unwrap();
+        assert!(vtu.contains("<VTKFile"), "{file} is not a VTK XML file");
+    }
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 1, "one summary line: {stdout:?}");
+    let summary = lines[0];
+    // 13 x 20 x 13 lattice points at spacing h / 1.3 in the course column.
+    assert!(summary.contains("3380 particles"), "{summary}");
+    assert!(summary.contains("particle-steps/s"), "{summary}");
+    assert!(summary.contains("3 frames"), "{summary}");
+    // Frame k comes after 1 + 5 k steps: frame 2 after 11.
+    assert!(summary.contains("11 steps"), "{summary}");
+    assert!(summary.contains("2 threads"), "{summary}");
+    assert!(summary.contains("dam_break.pvd"), "{summary}");
+}
+
+#[test]
+fn run_help_shows_an_example_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = sparsph(dir.path(), &["run", "--help"]);
+    assert!(output.status.success());
+    let help = text(&output.stdout);
+    let examples = help
+        .split_once("Examples:")
+        .unwrap_or_else(|| panic!("no examples in {help}"))
+        .1;
+    assert!(
+        examples
+            .lines()
+            .any(|l| l.trim_start().starts_with("sparsph run")),
+        "no example line in {help}"
+    );
+}
+
+#[test]
+fn scenes_lists_the_built_in_dam_break_and_drop() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = sparsph(dir.path(), &["scenes"]);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let stdout = text(&output.stdout);
+    for name in ["dam_break", "drop"] {
+        assert!(
+            stdout
+                .lines()
+                .any(|l| l.split_whitespace().next() == Some(name) && l.contains("built-in")),
+            "{name} not listed as built-in in {stdout}"
+        );
+    }
+}
+
+#[test]
+fn scenes_lists_the_files_of_its_folder_and_marks_invalid_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("good.toml"), GOOD).unwrap();
+    std::fs::write(
+        dir.path().join("broken.toml"),
+        good_with("h = 0.05", "h = -1"),
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("notes.txt"), "not a scene").unwrap();
+    let output = sparsph(dir.path(), &["scenes", "--dir", "."]);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let stdout = text(&output.stdout);
+    let line_of = |file: &str| {
+        stdout
+            .lines()
+            .find(|l| l.contains(file))
+            .unwrap_or_else(|| panic!("{file} not listed in {stdout}"))
+    };
+    let good = line_of("good.toml");
+    assert!(
+        good.starts_with("good ") && !good.contains("invalid"),
+        "{good}"
+    );
+    assert!(line_of("broken.toml").contains("invalid"), "{stdout}");
+    assert!(!stdout.contains("notes.txt"), "{stdout}");
+}
+
+#[test]
+fn missing_scene_file_is_refused_naming_the_file() {
+    assert_refused(
+        None,
+        &["missing.toml"],
+        Refusal {
+            names: &["missing.toml"],
+            at: None,
+        },
+    );
+}
+
+#[test]
+fn malformed_toml_is_refused_with_its_line_and_column() {
+    let scene = good_with("dt = 1e-4", "dt = = 1e-4");
+    assert_scene_refused(&scene, &[], Some("dt = ="));
+}
+
+#[test]
+fn unknown_key_is_refused_naming_the_key_and_its_place() {
+    let scene = good_with("dt = 1e-4", "dt = 1e-4\ntime_step = 1e-4");
+    assert_scene_refused(&scene, &["`time_step`"], Some("time_step"));
+}
+
+#[test]
+fn unknown_body_key_is_refused_naming_the_key_and_its_place() {
+    let scene = good_with("shape = \"box\"", "shape = \"box\"\ncolour = \"blue\"");
+    assert_scene_refused(&scene, &["`colour`"], Some("colour"));
+}
+
+#[test]
+fn negative_h_is_refused_naming_h_and_its_place() {
+    let scene = good_with("h = 0.05", "h = -0.05");
+    assert_scene_refused(&scene, &["`h`", "-0.05"], Some("-0.05"));
+}
+
+#[test]
+fn zero_h_is_refused_naming_h_and_its_place() {
+    let scene = good_with("h = 0.05", "h = 0.0");
+    assert_scene_refused(&scene, &["`h`"], Some("h = 0.0"));
+}
+
+#[test]
+fn zero_dt_is_refused_naming_dt_and_its_place() {
+    let scene = good_with("dt = 1e-4", "dt = 0.0");
+    assert_scene_refused(&scene, &["`dt`"], Some("dt = 0.0"));
+}
+
+#[test]
+fn negative_mass_is_refused_naming_mass_and_its_place() {
+    let scene = good_with("dt = 1e-4", "dt = 1e-4\nmass = -1.0");
+    assert_scene_refused(&scene, &["`mass`", "-1"], Some("-1.0"));
+}
+
+#[test]
+fn scene_without_bodies_is_refused_naming_body() {
+    assert_scene_refused(&good_with_bodies(""), &["[[body]]"], None);
+}
+
+#[test]
+fn body_outside_the_domain_is_refused_naming_the_body_and_the_domain() {
+    let scene = good_with("max = [0.2, 0.2, 0.2]", "max = [1.5, 0.2, 0.2]");
+    assert_scene_refused(&scene, &["body 0", "domain"], Some("[[body]]"));
+}
+
+#[test]
+fn body_without_particles_is_refused_naming_the_body() {
+    // The lattice at spacing h / 1.3 = 0.03846 m has planes at 0.5 and
+    // 0.5385 m, so a ball of radius 1e-4 m at 0.52 m holds no point.
+    let scene = good_with_bodies(
+        "[[body]]\nshape = \"sphere\"\ncenter = [0.52, 0.52, 0.52]\nradius = 1e-4\n",
+    );
+    assert_scene_refused(&scene, &["body 0", "no "], Some("[[body]]"));
+}
+
+#[test]
+fn overlapping_bodies_are_refused_naming_both() {
+    let scene = good_with_bodies(
+        "[[body]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.3, 0.3, 0.3]\n\n\
+         [[body]]\nshape = \"sphere\"\ncenter = [0.3, 0.3, 0.3]\nradius = 0.1\n",
+    );
+    let stderr = assert_scene_refused(&scene, &["body 1", "body 0", "overlap"], None);
+    let second = line_at(&scene, scene.rfind("[[body]]").unwrap());
+    assert!(
+        names_line(&stderr, "scene.toml", second),
+        "does not point at the second body, line {second}: {stderr}"
+    );
+}
+
+#[test]
+fn unknown_shape_is_refused_naming_the_shape_key_and_its_place() {
+    let scene = good_with("shape = \"box\"", "shape = \"cube\"");
+    let stderr = assert_scene_refused(&scene, &["`cube`"], Some("\"cube\""));
+    assert!(
+        stderr.contains("shape"),
+        "the message does not name the key `shape`: {stderr}"
+    );
+}
+
+#[test]
+fn bad_override_is_refused_naming_the_override() {
+    let stderr = assert_refused(
+        Some(GOOD),
+        &["scene.toml", "--set", "h=-1"],
+        Refusal {
+            names: &["scene.toml", "--set h=-1", "`h`"],
+            at: None,
+        },
+    );
+    assert!(stderr.contains("-1"), "{stderr}");
+}
+
+#[test]
+fn zero_threads_are_refused_naming_the_option() {
+    assert_refused(
+        Some(GOOD),
+        &["scene.toml", "--threads", "0"],
+        Refusal {
+            names: &["--threads"],
+            at: None,
+        },
+    );
+}
+
+/// Runs the good scene into a folder below a regular file.
+fn run_below_a_file() -> (Output, String) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("scene.toml"), GOOD).unwrap();
+    std::fs::write(dir.path().join("blocker"), "a file, not a folder").unwrap();
+    let out = format!("blocker{}out", std::path::MAIN_SEPARATOR);
+    let output = sparsph(dir.path(), &["run", "scene.toml", "--out", &out]);
+    assert_eq!(entries(dir.path()), ["blocker", "scene.toml"]);
+    (output, out)
+}
+
+#[test]
+fn output_folder_below_a_file_is_refused_naming_the_path() {
+    let (output, out) = run_below_a_file();
+    let stderr = text(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.starts_with("sparsph: "), "{stderr}");
+    assert!(stderr.contains(&out), "does not name {out}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn output_folder_error_states_its_cause_once() {
+    let (output, _) = run_below_a_file();
+    let stderr = text(&output.stderr);
+    let parts: Vec<&str> = stderr.trim_end().split(": ").collect();
+    assert!(
+        parts.windows(2).all(|w| w[0] != w[1]),
+        "the cause is repeated: {stderr}"
+    );
+}
+
+#[test]
+fn zero_frames_option_is_refused_naming_the_option_as_typed() {
+    assert_refused(
+        Some(GOOD),
+        &["scene.toml", "--frames", "0"],
+        Refusal {
+            names: &["--frames", "`frames`"],
+            at: None,
+        },
+    );
+}
+
+#[test]
+fn unparsable_option_value_is_refused_with_the_sparsph_prefix() {
+    assert_refused(
+        Some(GOOD),
+        &["scene.toml", "--threads", "many"],
+        Refusal {
+            names: &["--threads", "many"],
+            at: None,
+        },
+    );
+}

@@ -1,0 +1,167 @@
+//! Consumes built-in and hand-made scenes and produces checks of the physics
+//! against the course code's measured fingerprint and against invariants
+//! (free fall, containment).
+
+use glam::DVec3;
+use sparsph::{Scene, Simulation};
+
+/// One row of `tests/data/course_fingerprint.csv`.
+struct Fingerprint {
+    frame: u32,
+    mean_rho: f64,
+    com: DVec3,
+    max_x: f64,
+}
+
+fn course_fingerprint() -> Vec<Fingerprint> {
+    include_str!("../data/course_fingerprint.csv")
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("frame"))
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            Fingerprint {
+                frame: v[0] as u32,
+                mean_rho: v[2],
+                com: DVec3::new(v[5], v[6], v[7]),
+                max_x: v[9],
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn built_in_dam_break_has_course_count_and_mass() {
+    let scene = Scene::built_in("dam_break", &[]).unwrap();
+    let sim = Simulation::new(&scene);
+    assert_eq!(sim.particles().len(), 3380, "13 x 20 x 13 lattice points");
+    let m = sim.mass() as f64;
+    let course = 0.0577432550;
+    assert!(
+        ((m - course) / course).abs() < 1e-4,
+        "mass {m} vs the course's {course}"
+    );
+}
+
+#[test]
+fn dam_break_matches_the_course_fingerprint_at_frames_10_and_20() {
+    let scene = Scene::built_in("dam_break", &[]).unwrap();
+    let mut sim = Simulation::new(&scene);
+    for row in course_fingerprint() {
+        while sim.steps() < scene.frame_step(row.frame).unwrap() {
+            sim.step();
+        }
+        sim.refresh_density();
+        let p = sim.particles();
+        let mean_rho = p.density.iter().map(|&r| r as f64).sum::<f64>() / p.len() as f64;
+        let com = sim.centre_of_mass();
+        let max_x = p.position.iter().map(|x| x.x).fold(f64::MIN, f64::max);
+        let f = row.frame;
+        assert!(
+            (com - row.com).abs().max_element() < 5e-3,
+            "frame {f}: centre of mass {com} vs the course's {}",
+            row.com
+        );
+        assert!(
+            ((mean_rho - row.mean_rho) / row.mean_rho).abs() < 5e-3,
+            "frame {f}: mean density {mean_rho} vs {}",
+            row.mean_rho
+        );
+        assert!(
+            (max_x - row.max_x).abs() < 2e-2,
+            "frame {f}: front {max_x} vs {}",
+            row.max_x
+        );
+    }
+}
+
+/// A sphere of course-model fluid far from every wall.
+fn falling_sphere(overrides: &[&str]) -> Scene {
+    let text = r#"
+        name = "free_fall"
+        h = 0.05
+        dt = 1e-4
+        lattice = "exact"
+        [domain]
+        min = [-2.0, -20.0, -2.0]
+        max = [2.0, 2.0, 2.0]
+        [[body]]
+        shape = "sphere"
+        center = [0.0, 0.0, 0.0]
+        radius = 0.2
+    "#;
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Scene::parse(text, "free_fall test scene", "free_fall", &overrides).unwrap()
+}
+
+#[test]
+fn free_falling_drop_centre_of_mass_follows_the_parabola() {
+    let scene = falling_sphere(&[]);
+    let mut sim = Simulation::new(&scene);
+    let y0 = sim.centre_of_mass().y;
+    let g = 9.8;
+    for _ in 0..10 {
+        for _ in 0..300 {
+            sim.step();
+        }
+        let t = sim.time();
+        let expected = y0 - 0.5 * g * t * t;
+        let com = sim.centre_of_mass();
+        assert!(
+            (com.y - expected).abs() < 1e-4,
+            "t = {t}: centre of mass y {} vs {expected}",
+            com.y
+        );
+        assert!(com.x.abs() < 1e-5 && com.z.abs() < 1e-5, "drift {com}");
+    }
+    assert!(
+        sim.time() > 0.29,
+        "fell {} s without touching a wall",
+        sim.time()
+    );
+}
+
+#[test]
+fn no_particle_is_ever_outside_the_box_after_a_step() {
+    // A fast drop hits walls and corners, crossing two walls in one step.
+    for scene in [
+        Scene::built_in("drop", &["body.0.velocity=[6.0, -8.0, 5.0]".into()]).unwrap(),
+        Scene::built_in("dam_break", &["gravity=[9.8, -30.0, 9.8]".into()]).unwrap(),
+    ] {
+        let (min, max) = (scene.domain.min, scene.domain.max);
+        let mut sim = Simulation::new(&scene);
+        for _ in 0..1500 {
+            sim.step();
+            for (x, id) in sim.particles().position.iter().zip(&sim.particles().id) {
+                assert!(
+                    x.cmpge(min).all() && x.cmple(max).all(),
+                    "{}: particle {id} at {x} after step {}",
+                    scene.name,
+                    sim.steps()
+                );
+            }
+        }
+        assert_eq!(sim.particles().len(), scene.initial_state().positions.len());
+    }
+}
+
+#[test]
+fn coincident_particles_do_not_produce_nan() {
+    let text = r#"
+        h = 0.05
+        [[body]]
+        shape = "box"
+        min = [0.4, 0.4, 0.4]
+        max = [0.5, 0.5, 0.5]
+    "#;
+    let scene = Scene::parse(text, "coincident test scene", "coincident", &[]).unwrap();
+    let mut sim = Simulation::new(&scene);
+    let p = sim.particles_mut();
+    let (a, b) = (p.position[0], p.velocity[0]);
+    p.position[1] = a;
+    p.velocity[1] = b;
+    for _ in 0..50 {
+        sim.step();
+    }
+    sim.refresh_density();
+    sim.check_finite().unwrap();
+}

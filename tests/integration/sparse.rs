@@ -1,0 +1,253 @@
+//! Consumes sparse scenes (droplets in huge domains, open sides, the Martin
+//! & Moyce column) and produces checks that memory does not grow with the
+//! domain, that position precision does not depend on where a droplet is,
+//! and that mass, momentum and shape behave as physics requires.
+
+use glam::DVec3;
+use sparsph::measure::surge_front;
+use sparsph::run::advance_to_frame;
+use sparsph::{Scene, Simulation};
+
+/// Droplets of radius 0.03 m near `offset`, in a cube domain of side
+/// `side` (m) centred on the origin, falling freely (nothing within reach
+/// during the tests). The spacing is 2^-7 m, so that domain corners and
+/// offsets that are whole metres are lattice points and moving the droplets
+/// moves their lattice with them.
+fn droplets(side: f64, offset: DVec3) -> Scene {
+    let half = 0.5 * side;
+    let mut text = format!(
+        "name = \"droplets\"\nh = 0.01\nspacing = 0.0078125\ndt = 1e-4\nlattice = \"exact\"\n\
+         [domain]\nmin = [{}, {}, {}]\nmax = [{}, {}, {}]\nwalls = \"open\"\n",
+        -half, -half, -half, half, half, half
+    );
+    for (i, c) in [
+        DVec3::new(0.0, 0.0, 0.0),
+        DVec3::new(1.5, 0.3, -2.0),
+        DVec3::new(-3.0, 1.0, 2.5),
+        DVec3::new(2.0, -1.0, 3.0),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let c = *c + offset;
+        text += &format!(
+            "[[body]]\nshape = \"sphere\"\ncenter = [{}, {}, {}]\nradius = 0.03\n\
+             velocity = [{}, 0.0, 0.0]\n",
+            c.x,
+            c.y,
+            c.z,
+            0.1 * i as f64
+        );
+    }
+    Scene::parse(&text, "droplets test scene", "droplets", &[]).unwrap()
+}
+
+#[test]
+fn hash_and_buffers_cost_the_same_in_a_10_m_and_a_10_km_domain() {
+    let small = droplets(10.0, DVec3::ZERO);
+    let huge = droplets(10_000.0, DVec3::ZERO);
+    let mut a = Simulation::new(&small);
+    let mut b = Simulation::new(&huge);
+    for _ in 0..50 {
+        a.step();
+        b.step();
+    }
+    assert_eq!(a.particles().len(), b.particles().len());
+    assert_eq!(
+        a.hash().table().capacity(),
+        b.hash().table().capacity(),
+        "table capacity"
+    );
+    assert_eq!(a.hash().cells().len(), b.hash().cells().len());
+    assert_eq!(a.allocated_bytes(), b.allocated_bytes(), "allocated bytes");
+    // Sized from the particles, never from the 10^18 cells of the domain.
+    let bytes_per_particle = b.allocated_bytes() as f64 / b.particles().len() as f64;
+    assert!(
+        bytes_per_particle < 400.0,
+        "{bytes_per_particle} B/particle"
+    );
+}
+
+#[test]
+fn domain_beyond_the_morton_range_is_refused_naming_axis_and_limit() {
+    let text = "h = 0.01\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, 30000.0, 1.0]\n\
+                [[body]]\nshape = \"sphere\"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\n";
+    let err = Scene::parse(text, "huge.toml", "huge", &[])
+        .unwrap_err()
+        .to_string();
+    assert!(err.starts_with("huge.toml:2:1"), "{err}");
+    assert!(err.contains("axis y"), "{err}");
+    assert!(err.contains("2097152 cells per axis"), "{err}");
+}
+
+/// Largest distance between the displacements (from the start) of the
+/// same particle in two runs.
+fn displacement_gap(a: &Simulation, a0: &[DVec3], b: &Simulation, b0: &[DVec3]) -> f64 {
+    let by_id = |s: &Simulation, start: &[DVec3]| {
+        let mut d = vec![DVec3::ZERO; start.len()];
+        for (x, &id) in s.particles().position.iter().zip(&s.particles().id) {
+            d[id as usize] = *x - start[id as usize];
+        }
+        d
+    };
+    let (da, db) = (by_id(a, a0), by_id(b, b0));
+    da.iter()
+        .zip(&db)
+        .map(|(x, y)| x.distance(*y))
+        .fold(0.0, f64::max)
+}
+
+fn start_by_id(s: &Simulation) -> Vec<DVec3> {
+    let mut x = vec![DVec3::ZERO; s.particles().len()];
+    for (p, &id) in s.particles().position.iter().zip(&s.particles().id) {
+        x[id as usize] = *p;
+    }
+    x
+}
+
+/// How far apart the same fall may end near the origin and 5 km away (m).
+///
+/// Positions are `f64`: 5 km out one ulp is 9.1e-13 m, and a step rounds
+/// each position once (`x += vh dt`), so 1000 steps drift the centre of mass
+/// by at most about 1e-9 m; 1e-8 m bounds that with room. (`f32` positions
+/// would be rounded by up to 2.4e-4 m 5 km out, and a step of 1e-4 m would
+/// not move them at all.)
+const COM_TOLERANCE: f64 = 1e-8;
+
+/// The same for single particles over the first 50 steps (m). The course
+/// model is chaotic at particle level: a difference of one ulp grows by
+/// about e every 15 steps (measured: 4e-8 m after 50 steps, 2e-3 m after
+/// 250, whatever caused it: the droplet's place, or which cell boundary its
+/// particles straddle, which changes the order of the sums). So single
+/// particles are compared while round-off is still round-off.
+const PARTICLE_TOLERANCE: f64 = 1e-6;
+
+#[test]
+fn droplet_falls_the_same_near_the_origin_and_5_km_away() {
+    let near = droplets(10_000.0, DVec3::ZERO);
+    let far = droplets(10_000.0, DVec3::new(4000.0, 2500.0, -3000.0));
+    let (mut a, mut b) = (Simulation::new(&near), Simulation::new(&far));
+    assert_eq!(a.particles().len(), b.particles().len(), "same lattice");
+    let (a0, b0) = (start_by_id(&a), start_by_id(&b));
+    let (ca, cb) = (a.centre_of_mass(), b.centre_of_mass());
+    for step in 1..=1000 {
+        a.step();
+        b.step();
+        if step == 50 {
+            let gap = displacement_gap(&a, &a0, &b, &b0);
+            assert!(
+                gap < PARTICLE_TOLERANCE,
+                "particles differ by {gap} m after 50 steps"
+            );
+        }
+    }
+    let fell = a.centre_of_mass() - ca;
+    let gap = (fell - (b.centre_of_mass() - cb)).length();
+    assert!(gap < COM_TOLERANCE, "centres of mass differ by {gap} m");
+    assert!(
+        fell.length() > 0.04,
+        "fell {fell}: the comparison means something"
+    );
+    // f32 absolute positions could not pass: 5 km out their ulp is 2.4e-4 m,
+    // so the 1e-4 m a droplet falls in the first steps would be lost.
+    let x = b0[0].as_vec3();
+    assert_eq!(x + glam::Vec3::splat(1e-4), x, "f32 cannot take the step");
+}
+
+#[test]
+fn free_fall_keeps_momentum_and_centre_of_mass_until_impact() {
+    let scene = droplets(100.0, DVec3::ZERO);
+    let mut sim = Simulation::new(&scene);
+    let m_total = sim.mass() as f64 * sim.particles().len() as f64;
+    let p0 = sim.momentum();
+    let com0 = sim.centre_of_mass();
+    let v_com0 = p0 / m_total;
+    let g = scene.gravity;
+    for _ in 0..8 {
+        for _ in 0..250 {
+            sim.step();
+        }
+        let t = sim.time();
+        let expected = p0 + m_total * g * t;
+        let dp = (sim.momentum() - expected).length() / (m_total * g.length() * t);
+        assert!(
+            dp < 1e-4,
+            "t = {t}: momentum off by {dp} of the gravity impulse"
+        );
+        let com = sim.centre_of_mass();
+        let com_expected = com0 + v_com0 * t + 0.5 * g * t * t;
+        assert!(
+            (com - com_expected).length() < 1e-4,
+            "t = {t}: {com} vs {com_expected}"
+        );
+    }
+    assert_eq!(sim.removed(), 0);
+}
+
+#[test]
+fn particles_leaving_through_open_sides_are_counted_and_the_rest_kept() {
+    // A jet thrown sideways out of a small box with open sides.
+    let text = "name = \"jet\"\nh = 0.05\ndt = 1e-4\nlattice = \"exact\"\n\
+                [domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, 1.0, 1.0]\n\
+                [domain.walls]\ndefault = \"open\"\ny_min = \"reflect\"\n\
+                [[body]]\nshape = \"cylinder\"\ncenter = [0.7, 0.5, 0.5]\naxis = \"x\"\n\
+                radius = 0.1\nlength = 0.4\nvelocity = [5.0, 0.0, 0.0]\n";
+    let scene = Scene::parse(text, "jet test scene", "jet", &[]).unwrap();
+    let mut sim = Simulation::new(&scene);
+    let initial = sim.particles().len() as u64;
+    let mass = sim.mass();
+    for _ in 0..1000 {
+        sim.step();
+        assert_eq!(sim.particles().len() as u64 + sim.removed(), initial);
+        assert_eq!(sim.mass(), mass, "every particle keeps its mass");
+    }
+    assert!(
+        sim.removed() > initial / 2,
+        "removed {} of {initial}",
+        sim.removed()
+    );
+    assert!(!sim.particles().is_empty());
+    let (lo, hi) = (scene.domain.min, scene.domain.max);
+    for x in &sim.particles().position {
+        assert!(x.cmpge(lo).all() && x.cmple(hi).all(), "{x} kept outside");
+    }
+}
+
+#[test]
+fn martin_moyce_course_run_stays_below_the_dry_bed_bound() {
+    let scene = Scene::from_file(
+        std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenes/martin_moyce.toml"
+        )),
+        &["frames=33".into()],
+    )
+    .unwrap();
+    let a = 0.05715;
+    let g = 9.8;
+    let mut sim = Simulation::new(&scene);
+    let mut fronts = Vec::new();
+    for frame in 1..scene.frames {
+        advance_to_frame(&mut sim, &scene, frame);
+        let t = sim.time();
+        let front = surge_front(
+            &sim.particles().position,
+            scene.spacing,
+            0.0,
+            2.0 * scene.spacing,
+            0,
+        )
+        .expect("fluid on the floor");
+        let z = front / a;
+        let tt = t * (2.0 * g / a).sqrt();
+        assert!(
+            z <= 1.0 + 2.0 * tt,
+            "T = {tt:.3}: Z = {z:.3} beats the dry-bed bound"
+        );
+        fronts.push(z);
+    }
+    assert!(
+        fronts.last().unwrap() > &1.5,
+        "the column collapsed: {fronts:?}"
+    );
+}
