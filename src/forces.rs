@@ -1,17 +1,20 @@
-//! Consumes cell-sorted positions, velocities and densities and produces each
-//! particle's acceleration by the course model's combined pressure and
-//! viscosity pair force, plus gravity.
+//! Consumes cell-sorted positions, velocities, densities and neighbour lists
+//! and produces each particle's acceleration: the course model's combined
+//! pressure and viscosity pair force, or the `wcsph` momentum equation
+//! ([`wcsph`]), plus gravity.
 //!
-//! For a pair with `r = |x_i - x_j| < h`, `q = r / h`, `u = 1 - q`:
+//! Course model: for a pair with `r = |x_i - x_j| < h`, `q = r / h`, `u = 1 - q`:
 //! `w0 = 45 m / (pi h^5) * u / (rho_i rho_j)`,
 //! `wp = w0 * k / 2 * (rho_i + rho_j - 2 rho0) * u / q`, `wv = -w0 mu`, and
 //! `a_i += wp (x_i - x_j) + wv (v_i - v_j)`
 //! (`../shared/reference/course-model.md`, "Acceleration").
 
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
-use crate::kernel::CourseKernel;
-use crate::neighbors::NeighborLists;
+use crate::kernel::{CourseKernel, WendlandKernel};
+use crate::neighbors::{MirrorImages, NeighborLists};
+use crate::scene::Plane;
 
 /// The parameters of the pair force.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -40,7 +43,8 @@ pub struct ForceInput<'a> {
     pub density: &'a [f32],
 }
 
-/// Writes the acceleration (m/s^2) of every particle into `acceleration`.
+/// Writes the course acceleration (m/s^2) of every particle into
+/// `acceleration`.
 ///
 /// Each particle gathers `f_ij` over all its neighbours, so every pair is
 /// evaluated from both sides; the expression is written so that
@@ -78,6 +82,122 @@ pub fn compute(
                 a += wp * d;
             }
             a += -force.viscosity * w0 * (vi - input.velocity[j]);
+        }
+        a
+    });
+}
+
+/// The parameters of the `wcsph` momentum equation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WcsphForce {
+    /// Kernel.
+    pub kernel: WendlandKernel,
+    /// Particle mass (kg).
+    pub mass: f32,
+    /// Reference density `rho0` (kg/m^3).
+    pub rest_density: f32,
+    /// Speed of sound `c0` (m/s).
+    pub sound_speed: f32,
+    /// Artificial viscosity coefficient `alpha`.
+    pub alpha: f32,
+    /// Gravity (m/s^2).
+    pub gravity: Vec3,
+    /// Reflecting walls.
+    pub walls: Vec<Plane>,
+}
+
+impl WcsphForce {
+    /// The Tait equation of state (Monaghan 1994, eq. 3.1; Becker &
+    /// Teschner 2007, eq. 7): `p = B ((rho / rho0)^7 - 1)` with
+    /// `B = rho0 c0^2 / 7`, clamped at 0: negative pressure would pull the
+    /// under-dense particles of the free surface into clumps (tensile
+    /// instability), so the free surface carries no tension.
+    #[inline]
+    pub fn pressure(&self, density: f32) -> f32 {
+        let b = self.rest_density * self.sound_speed * self.sound_speed / 7.0;
+        (b * ((density / self.rest_density).powi(7) - 1.0)).max(0.0)
+    }
+}
+
+/// Writes the `wcsph` acceleration (m/s^2) of every particle:
+///
+/// `a_i = g - sum_j m (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij + a_wall`
+///
+/// - the symmetric, momentum-conserving pressure term (Monaghan 2005,
+///   Rep. Prog. Phys. 68:1703, eq. 3.6);
+/// - Monaghan's artificial viscosity (Monaghan 1992, ARA&A 30:543, eq. 4.2,
+///   without the `beta` term): `Pi_ij = -alpha c0 mu_ij / rho_ij` with
+///   `mu_ij = h v_ij.x_ij / (r^2 + 0.01 h^2)` for approaching pairs
+///   (`v_ij.x_ij < 0`), else 0; `h = H/2` the smoothing length and `rho_ij`
+///   the mean density;
+/// - the same pair terms with the mirror images of the neighbours (and of
+///   the particle itself) across the reflecting walls near it
+///   ([`MirrorImages`]): free-slip walls that hold the fluid by its own
+///   pressure.
+///
+/// Each pair's term is antisymmetric bit for bit (its operands commute), so
+/// momentum is conserved to round-off of the sums.
+///
+/// `pressure_terms` is scratch space for `p_i / rho_i^2`, computed once per
+/// particle before the pairs.
+pub fn wcsph(
+    neighbors: &NeighborLists,
+    input: &ForceInput<'_>,
+    force: &WcsphForce,
+    pressure_terms: &mut Vec<f32>,
+    acceleration: &mut [Vec3],
+) {
+    pressure_terms.resize(input.density.len(), 0.0);
+    pressure_terms
+        .par_iter_mut()
+        .zip(input.density.par_iter())
+        .with_min_len(4096)
+        .for_each(|(t, &rho)| *t = force.pressure(rho) / (rho * rho));
+    let pressure_terms = &pressure_terms[..];
+    let kernel = &force.kernel;
+    let support = kernel.support_radius as f64;
+    let smoothing = 0.5 * kernel.support_radius;
+    let eta2 = 0.01 * smoothing * smoothing;
+    let viscous = force.alpha * force.sound_speed * smoothing;
+    let pair = |xi: DVec3, vi: Vec3, pi_over: f32, rho_i: f32, xj: DVec3, vj: Vec3, j: usize| {
+        let d = (xi - xj).as_vec3();
+        let r2 = d.length_squared();
+        if r2 == 0.0 || r2 >= kernel.radius_squared {
+            return Vec3::ZERO;
+        }
+        let rho_j = input.density[j];
+        let mut term = pi_over + pressure_terms[j];
+        let approach = (vi - vj).dot(d);
+        if approach < 0.0 {
+            let mu = approach / (r2 + eta2);
+            term += viscous * -mu / (0.5 * (rho_i + rho_j));
+        }
+        -(force.mass * term * kernel.gradient_factor(r2.sqrt())) * d
+    };
+    neighbors.gather(acceleration, |i, list| {
+        let xi = input.position[i];
+        let vi = input.velocity[i];
+        let rho_i = input.density[i];
+        let pi_over = pressure_terms[i];
+        let mut a = force.gravity;
+        for &j in list {
+            let j = j as usize;
+            a += pair(
+                xi,
+                vi,
+                pi_over,
+                rho_i,
+                input.position[j],
+                input.velocity[j],
+                j,
+            );
+        }
+        for mirror in MirrorImages::near(xi, &force.walls, support).iter() {
+            for j in list.iter().map(|&j| j as usize).chain([i]) {
+                let xj = mirror.position(input.position[j]);
+                let vj = mirror.velocity(input.velocity[j]);
+                a += pair(xi, vi, pi_over, rho_i, xj, vj, j);
+            }
         }
         a
     });

@@ -18,14 +18,18 @@ pub struct Walls {
     pub domain: Domain,
     /// Fraction of the speed kept at a reflecting wall.
     pub restitution: f64,
+    /// Free slip (`wcsph`): a reflection scales only the wall-normal
+    /// velocity, instead of the course's rewind and damping of all three.
+    pub free_slip: bool,
 }
 
 impl Walls {
     /// The walls of `domain`.
-    pub fn new(domain: Domain, restitution: f64) -> Self {
+    pub fn new(domain: Domain, restitution: f64, free_slip: bool) -> Self {
         Walls {
             domain,
             restitution,
+            free_slip,
         }
     }
 }
@@ -95,6 +99,24 @@ fn damp_reflect(
     *vh *= e;
 }
 
+/// A free-slip reflection at the wall `barrier` on `axis`: the position is
+/// mirrored and the wall-normal velocity reversed and scaled by
+/// `restitution`; the tangential velocity is kept.
+#[inline]
+fn free_slip_reflect(
+    axis: usize,
+    barrier: f64,
+    restitution: f64,
+    x: &mut DVec3,
+    v: &mut Vec3,
+    vh: &mut Vec3,
+) {
+    x[axis] = 2.0 * barrier - x[axis];
+    let e = restitution as f32;
+    v[axis] *= -e;
+    vh[axis] *= -e;
+}
+
 /// Applies the walls to every particle, in the course's order x_min, x_max,
 /// y_min, y_max, z_min, z_max. Writes into `escaped[i]` whether particle `i`
 /// crossed an open side (it is to be removed) and returns how many did.
@@ -129,6 +151,10 @@ pub fn apply_walls(p: &mut Particles, walls: &Walls, escaped: &mut Vec<bool>) ->
                         continue;
                     }
                     match domain.walls[2 * axis + side] {
+                        Wall::Reflect if walls.free_slip => {
+                            free_slip_reflect(axis, barrier, restitution, x, v, vh);
+                            reflected = true;
+                        }
                         Wall::Reflect => {
                             damp_reflect(axis, barrier, restitution, x, v, vh);
                             reflected = true;
@@ -157,14 +183,16 @@ pub fn apply_walls(p: &mut Particles, walls: &Walls, escaped: &mut Vec<bool>) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::Slip;
 
     fn unit_box(walls: [Wall; 6]) -> Walls {
         let domain = Domain {
             min: DVec3::ZERO,
             max: DVec3::ONE,
             walls,
+            slip: [Slip::Free; 6],
         };
-        Walls::new(domain, 0.75)
+        Walls::new(domain, 0.75, false)
     }
 
     fn one(x: DVec3, v: Vec3) -> Particles {

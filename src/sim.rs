@@ -7,14 +7,14 @@ use rayon::prelude::*;
 
 use crate::density;
 use crate::error::{Error, Result};
-use crate::forces::{self, CourseForce, ForceInput};
+use crate::forces::{self, CourseForce, ForceInput, WcsphForce};
 use crate::hash::SpatialHash;
 use crate::integrate;
 use crate::integrate::Walls;
-use crate::kernel::CourseKernel;
+use crate::kernel::{CourseKernel, WendlandKernel};
 use crate::neighbors::NeighborLists;
 use crate::particles::Particles;
-use crate::scene::{Scene, TimeStep};
+use crate::scene::{Model, Scene, TimeStep, gravity_ramp_factor};
 
 /// The largest `|v|` of `vectors`, 0 for none.
 fn max_norm(vectors: &[Vec3]) -> f32 {
@@ -26,17 +26,52 @@ fn max_norm(vectors: &[Vec3]) -> f32 {
         .sqrt()
 }
 
+/// The model-specific parameters of the density and force stages.
+#[derive(Clone, Debug)]
+enum Physics {
+    Course(CourseForce),
+    Wcsph(WcsphForce),
+}
+
+impl Physics {
+    fn mass(&self) -> f32 {
+        match self {
+            Physics::Course(f) => f.mass,
+            Physics::Wcsph(f) => f.mass,
+        }
+    }
+
+    fn set_gravity(&mut self, gravity: Vec3) {
+        match self {
+            Physics::Course(f) => f.gravity = gravity,
+            Physics::Wcsph(f) => f.gravity = gravity,
+        }
+    }
+
+    fn set_mass(&mut self, mass: f32) {
+        match self {
+            Physics::Course(f) => f.mass = mass,
+            Physics::Wcsph(f) => f.mass = mass,
+        }
+    }
+}
+
 /// A running simulation of one scene.
 #[derive(Clone, Debug)]
 pub struct Simulation {
     particles: Particles,
     hash: SpatialHash,
     neighbors: NeighborLists,
-    force: CourseForce,
+    physics: Physics,
     walls: Walls,
+    /// Full gravity and the time over which it ramps up ([`gravity_ramp_factor`]).
+    gravity: DVec3,
+    gravity_ramp: f64,
     time_step: TimeStep,
     sound_speed: f64,
-    support_radius: f64,
+    /// The length the Courant condition of `dt = "auto"` uses (m): `h` for
+    /// the course model, `H / 2` for `wcsph`.
+    smoothing_length: f64,
     /// The length of the last step (s): the variable-step leapfrog needs it.
     last_dt: f64,
     time: f64,
@@ -52,34 +87,53 @@ pub struct Simulation {
     density_current: bool,
     removed: u64,
     escaped: Vec<bool>,
+    pressure_terms: Vec<f32>,
 }
 
 impl Simulation {
-    /// Fills the scene's bodies and normalises the particle mass as the
-    /// course code does (`m = 1`, densities, then
-    /// `m = rho0 * sum(rho) / sum(rho^2)`, summed in `f32` in creation
-    /// order), unless the scene gives `mass`.
+    /// Fills the scene's bodies and sets the particle mass, unless the scene
+    /// gives `mass`: the course model normalises it as the course code does
+    /// (`m = 1`, densities, then `m = rho0 * sum(rho) / sum(rho^2)`, summed
+    /// in `f32` in creation order); `wcsph` takes `m = rho0 / sum_j W`, the
+    /// kernel sum of a particle inside the lattice, so the fluid starts at
+    /// rest density (`rho0 spacing^3` would start it 3.4 % over-dense at
+    /// `H = 2` spacings, under a pressure of 0.24 `rho0 c0^2`).
     pub fn new(scene: &Scene) -> Self {
         let initial = scene.initial_state();
         let particles = Particles::with_velocities(initial.velocities, initial.positions);
-        let kernel = CourseKernel::new(scene.support_radius as f32);
-        let force = CourseForce {
-            kernel,
-            mass: 1.0,
-            rest_density: scene.rest_density as f32,
-            bulk_modulus: scene.bulk_modulus as f32,
-            viscosity: scene.viscosity as f32,
-            gravity: scene.gravity.as_vec3(),
+        let physics = match scene.model {
+            Model::Course => Physics::Course(CourseForce {
+                kernel: CourseKernel::new(scene.support_radius as f32),
+                mass: 1.0,
+                rest_density: scene.rest_density as f32,
+                bulk_modulus: scene.bulk_modulus as f32,
+                viscosity: scene.viscosity as f32,
+                gravity: scene.gravity.as_vec3(),
+            }),
+            Model::Wcsph => Physics::Wcsph(WcsphForce {
+                kernel: WendlandKernel::new(scene.support_radius as f32),
+                mass: 1.0,
+                rest_density: scene.rest_density as f32,
+                sound_speed: scene.sound_speed() as f32,
+                alpha: scene.alpha as f32,
+                gravity: scene.gravity.as_vec3(),
+                walls: scene.domain.reflecting_planes(),
+            }),
         };
         let mut sim = Simulation {
             particles,
             hash: SpatialHash::new(scene.cell_geometry(), scene.hash),
             neighbors: NeighborLists::default(),
-            force,
-            walls: Walls::new(scene.domain, scene.restitution),
+            physics,
+            walls: Walls::new(scene.domain, scene.restitution, scene.model == Model::Wcsph),
+            gravity: scene.gravity,
+            gravity_ramp: scene.gravity_ramp,
             time_step: scene.time_step,
             sound_speed: scene.sound_speed(),
-            support_radius: scene.support_radius,
+            smoothing_length: match scene.model {
+                Model::Course => scene.support_radius,
+                Model::Wcsph => 0.5 * scene.support_radius,
+            },
             last_dt: 0.0,
             time: 0.0,
             base_time: 0.0,
@@ -88,18 +142,23 @@ impl Simulation {
             density_current: false,
             removed: 0,
             escaped: Vec::new(),
+            pressure_terms: Vec::new(),
         };
-        sim.force.mass = match scene.mass {
-            Some(m) => m as f32,
-            None => sim.normalised_mass(),
+        let mass = match (scene.mass, &sim.physics) {
+            (Some(m), _) => m as f32,
+            (None, Physics::Course(_)) => sim.normalised_mass(),
+            (None, Physics::Wcsph(f)) => {
+                (scene.rest_density / f.kernel.lattice_sum(scene.spacing)) as f32
+            }
         };
+        sim.physics.set_mass(mass);
         sim.density_current = false;
         sim.refresh_density();
         sim
     }
 
     fn normalised_mass(&mut self) -> f32 {
-        self.force.mass = 1.0;
+        self.physics.set_mass(1.0);
         self.refresh_density();
         let mut by_id = vec![0.0f32; self.particles.len()];
         for (&id, &rho) in self.particles.id.iter().zip(&self.particles.density) {
@@ -108,7 +167,10 @@ impl Simulation {
         let (sum, sum_sq) = by_id
             .iter()
             .fold((0.0f32, 0.0f32), |(s, s2), &r| (s + r, s2 + r * r));
-        self.force.rest_density * sum / sum_sq
+        let Physics::Course(f) = &self.physics else {
+            unreachable!("only the course model normalises the mass")
+        };
+        f.rest_density * sum / sum_sq
     }
 
     /// Advances the state by one time step:
@@ -149,7 +211,7 @@ impl Simulation {
         match self.time_step {
             TimeStep::Fixed(dt) => dt,
             TimeStep::Auto { cfl } => {
-                let h = self.support_radius;
+                let h = self.smoothing_length;
                 let v_max = max_norm(&self.particles.velocity) as f64;
                 let a_max = max_norm(&self.particles.acceleration) as f64;
                 let courant = cfl * h / (self.sound_speed + v_max);
@@ -178,24 +240,45 @@ impl Simulation {
 
     fn compute_density(&mut self) {
         let p = &mut self.particles;
-        density::compute(
-            &self.neighbors,
-            &p.position,
-            self.force.mass,
-            &self.force.kernel,
-            &mut p.density,
-        );
+        match &self.physics {
+            Physics::Course(f) => density::compute(
+                &self.neighbors,
+                &p.position,
+                f.mass,
+                &f.kernel,
+                &mut p.density,
+            ),
+            Physics::Wcsph(f) => density::summation(
+                &self.neighbors,
+                &p.position,
+                f.mass,
+                &f.kernel,
+                &f.walls,
+                &mut p.density,
+            ),
+        }
         self.density_current = true;
     }
 
     fn compute_forces(&mut self) {
+        let ramp = gravity_ramp_factor(self.time, self.gravity_ramp);
+        self.physics.set_gravity((self.gravity * ramp).as_vec3());
         let p = &mut self.particles;
         let input = ForceInput {
             position: &p.position,
             velocity: &p.velocity,
             density: &p.density,
         };
-        forces::compute(&self.neighbors, &input, &self.force, &mut p.acceleration);
+        match &self.physics {
+            Physics::Course(f) => forces::compute(&self.neighbors, &input, f, &mut p.acceleration),
+            Physics::Wcsph(f) => forces::wcsph(
+                &self.neighbors,
+                &input,
+                f,
+                &mut self.pressure_terms,
+                &mut p.acceleration,
+            ),
+        }
     }
 
     fn integrate(&mut self, limit: f64) {
@@ -283,7 +366,7 @@ impl Simulation {
 
     /// Particle mass (kg).
     pub fn mass(&self) -> f32 {
-        self.force.mass
+        self.physics.mass()
     }
 
     /// Simulated time (s).
@@ -314,7 +397,33 @@ impl Simulation {
             .iter()
             .map(|v| v.as_dvec3())
             .sum::<DVec3>()
-            * self.force.mass as f64
+            * self.physics.mass() as f64
+    }
+
+    /// Every particle's pressure (Pa), in cell order, from the model's
+    /// equation of state: `k (rho - rho0)` for the course model, the
+    /// clamped Tait equation ([`WcsphForce::pressure`]) for `wcsph`.
+    pub fn pressures(&self) -> Vec<f32> {
+        let rho = &self.particles.density;
+        match &self.physics {
+            Physics::Course(f) => rho
+                .iter()
+                .map(|&r| f.bulk_modulus * (r - f.rest_density))
+                .collect(),
+            Physics::Wcsph(f) => rho.iter().map(|&r| f.pressure(r)).collect(),
+        }
+    }
+
+    /// Kinetic energy (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        let m = self.physics.mass() as f64;
+        0.5 * m
+            * self
+                .particles
+                .velocity
+                .iter()
+                .map(|v| v.as_dvec3().length_squared())
+                .sum::<f64>()
     }
 
     /// Largest speed (m/s).
@@ -333,5 +442,6 @@ impl Simulation {
             + self.hash.allocated_bytes()
             + self.neighbors.allocated_bytes()
             + self.escaped.capacity() * size_of::<bool>()
+            + self.pressure_terms.capacity() * size_of::<f32>()
     }
 }

@@ -7,4 +7,5 @@ mod integration {
     mod output;
     mod physics;
     mod sparse;
+    mod validation;
 }

@@ -20,13 +20,14 @@ use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, SamplingMode, Throughput};
 use glam::{DVec3, Vec3};
 use sparsph::Particles;
+use sparsph::Scene;
 use sparsph::forces::{CourseForce, ForceInput};
 use sparsph::hash::table::TableConfig;
 use sparsph::hash::{CellGeometry, CellSize, SpatialHash};
 use sparsph::integrate::Walls;
 use sparsph::kernel::CourseKernel;
 use sparsph::neighbors::NeighborLists;
-use sparsph::scene::{Domain, Wall};
+use sparsph::scene::Domain;
 
 /// Support radius `h` (m) of every synthetic fixture.
 pub const H: f64 = 0.05;
@@ -230,6 +231,23 @@ pub fn droplets(n: usize) -> Vec<DVec3> {
     points
 }
 
+/// The domain `[min, max]` with reflecting sides, read through a scene so
+/// that every other domain setting keeps the scene defaults.
+fn reflecting_box(min: DVec3, max: DVec3) -> Domain {
+    let v = |x: DVec3| format!("[{:?}, {:?}, {:?}]", x.x, x.y, x.z);
+    let text = format!(
+        "lattice = \"exact\"\n[domain]\nmin = {}\nmax = {}\nwalls = \"reflect\"\n\
+         [[body]]\nshape = \"box\"\nmin = {}\nmax = {}\n",
+        v(min),
+        v(max),
+        v(min),
+        v(min + 0.1)
+    );
+    Scene::parse(&text, "benches/stages/mod.rs", "bench_box", &[])
+        .expect("the bench box is a valid scene")
+        .domain
+}
+
 /// One point set, ready for every stage: particles in cell order, the hash
 /// and the neighbour lists built for them, densities and accelerations
 /// computed.
@@ -246,7 +264,7 @@ pub struct Fixture {
     pub lists: NeighborLists,
     /// Force parameters (course defaults, mass `rho0 * spacing^3`).
     pub force: CourseForce,
-    /// Reflecting box around the points (restitution 0.75).
+    /// Reflecting box around the points (course walls, restitution 0.75).
     pub walls: Walls,
 }
 
@@ -267,11 +285,7 @@ impl Fixture {
             }
             Dist::Sparse => (DVec3::ZERO, DVec3::splat(SPARSE_BOX)),
         };
-        let domain = Domain {
-            min,
-            max,
-            walls: [Wall::Reflect; 6],
-        };
+        let domain = reflecting_box(min, max);
         let geometry = CellGeometry::new(0.5 * (min + max), H, CellSize::H);
         let mut hash = SpatialHash::new(geometry, TableConfig::default());
         let mut particles = Particles::at_rest(positions);
@@ -309,7 +323,7 @@ impl Fixture {
             hash,
             lists,
             force,
-            walls: Walls::new(domain, 0.75),
+            walls: Walls::new(domain, 0.75, false),
         }
     }
 }

@@ -35,10 +35,14 @@ pub fn bench(c: &mut Criterion) {
         tune(&mut group, n);
         for dist in Dist::ALL {
             let fx = fixture(dist, n);
+            let mut lists = fx.lists.clone();
             group.bench_function(
-                BenchmarkId::new(format!("hashed/{}", dist.name()), n),
-                |b| b.iter(|| NeighborLists::build(&fx.hash, &fx.particles.position)),
+                BenchmarkId::new(format!("rebuild/{}", dist.name()), n),
+                |b| b.iter(|| lists.rebuild(&fx.hash, &fx.particles.position)),
             );
+            group.bench_function(BenchmarkId::new(format!("build/{}", dist.name()), n), |b| {
+                b.iter(|| NeighborLists::build(&fx.hash, &fx.particles.position))
+            });
         }
     }
     // Last, because its 10 flat samples stay set for the rest of the group.

@@ -24,8 +24,11 @@ pub struct SceneFile {
     pub rho0: Option<S<f64>>,
     pub k: Option<S<f64>>,
     pub mu: Option<S<f64>>,
+    pub c0: Option<S<f64>>,
+    pub alpha: Option<S<f64>>,
     pub mass: Option<S<f64>>,
     pub gravity: Option<S<[f64; 3]>>,
+    pub gravity_ramp: Option<S<f64>>,
     pub restitution: Option<S<f64>>,
     pub spacing: Option<S<f64>>,
     pub lattice: Option<S<LatticeName>>,
@@ -53,6 +56,8 @@ pub enum DtFile {
 pub enum ModelName {
     /// The classic course model (`../shared/reference/course-model.md`).
     Course,
+    /// Standard weakly compressible SPH.
+    Wcsph,
 }
 
 /// How lattice coordinates are generated.
@@ -64,6 +69,9 @@ pub enum LatticeName {
     Course,
     /// `min + i * spacing` in `f64`: exact at any distance from the origin.
     Exact,
+    /// `min + (i + 1/2) * spacing` in `f64`: each particle centred in its
+    /// own cube of the lattice, half a spacing from the walls.
+    Staggered,
 }
 
 /// `[domain]`.
@@ -75,6 +83,8 @@ pub struct DomainFile {
     /// A rule name for all sides, or a table of sides: checked by hand, so
     /// that the message can name the side and the rule.
     pub walls: Option<S<toml::Value>>,
+    /// Likewise, `"free"` or `"no_slip"`.
+    pub slip: Option<S<toml::Value>>,
 }
 
 /// `[hash]`.

@@ -4,7 +4,7 @@
 
 use glam::{DVec3, Vec3};
 
-use super::{Lattice, Scene};
+use super::{Lattice, Model, Scene};
 
 /// The most particles a scene may create (ids are `u32`; each particle
 /// costs about 100 bytes of state and hash).
@@ -49,11 +49,16 @@ fn axis_coordinates(scene: &Scene, axis: usize, lo: f64, hi: f64) -> Vec<f64> {
             }
             out
         }
-        Lattice::Exact => {
-            let first = ((lo - dmin) / s).floor().max(0.0) as u64;
-            let last = ((hi - dmin) / s).ceil().max(0.0) as u64;
+        Lattice::Exact | Lattice::Staggered => {
+            let shift = if scene.lattice == Lattice::Staggered {
+                0.5
+            } else {
+                0.0
+            };
+            let first = ((lo - dmin) / s - shift).floor().max(0.0) as u64;
+            let last = ((hi - dmin) / s - shift).ceil().max(0.0) as u64;
             (first..=last)
-                .map(|i| dmin + i as f64 * s)
+                .map(|i| dmin + (i as f64 + shift) * s)
                 .filter(|&x| x >= lo && x <= hi && x < dmax)
                 .collect()
         }
@@ -127,13 +132,63 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
     Ok(())
 }
 
-/// Fills every body with particles.
+/// Fills every body with particles. For `wcsph` without a gravity ramp,
+/// bodies at rest on a reflecting floor start in hydrostatic equilibrium
+/// ([`compress_hydrostatically`]).
 pub fn fill(scene: &Scene) -> Result<InitialState, FillError> {
     let mut state = InitialState::default();
+    let mut body_of = Vec::new();
     walk(scene, |b, p| {
         state.positions.push(p);
         state.velocities.push(scene.bodies[b].velocity.as_vec3());
+        body_of.push(b);
         Ok(())
     })?;
+    if scene.model == Model::Wcsph && scene.gravity_ramp == 0.0 {
+        compress_hydrostatically(scene, &mut state.positions, &body_of);
+    }
     Ok(state)
+}
+
+/// Moves the particles of every body that rests on the floor (along
+/// gravity: a reflecting side within one spacing of the body's bottom, and
+/// the body at rest) down so that its lattice is compressed as the Tait
+/// equation requires under the weight above: the fluid then starts in
+/// hydrostatic equilibrium instead of at uniform density, which would
+/// start an acoustic oscillation that artificial viscosity damps only over
+/// tens of seconds.
+///
+/// At depth `d` below the body's top the density is `rho0 (1 + g d / c0^2)`
+/// to first order in `g d / c0^2` (about 0.5 % at the bottom of a 0.2 m
+/// column), so a particle at height `y` above the floor moves down by
+/// `g / c0^2 (H y - y^2 / 2)`, `H` the body's height.
+pub fn compress_hydrostatically(scene: &Scene, positions: &mut [DVec3], body_of: &[usize]) {
+    let g = scene.gravity.length();
+    if g == 0.0 {
+        return;
+    }
+    let down = scene.gravity / g;
+    let c0 = scene.sound_speed();
+    let domain = &scene.domain;
+    // The floor: the reflecting side whose inward normal points against gravity.
+    let Some(floor) = domain
+        .reflecting_planes()
+        .into_iter()
+        .find(|w| down[w.axis] * w.inward < -0.999)
+    else {
+        return;
+    };
+    for (b, body) in scene.bodies.iter().enumerate() {
+        let (lo, hi) = body.shape.bounds();
+        let bottom = floor.distance(if floor.inward > 0.0 { lo } else { hi });
+        let height = (hi - lo)[floor.axis];
+        if body.velocity != DVec3::ZERO || bottom > scene.spacing {
+            continue;
+        }
+        let top = bottom + height;
+        for (x, _) in positions.iter_mut().zip(body_of).filter(|(_, o)| **o == b) {
+            let y = floor.distance(*x);
+            *x += down * (g / (c0 * c0) * (top * y - 0.5 * y * y));
+        }
+    }
 }

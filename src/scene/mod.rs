@@ -42,6 +42,11 @@ pub enum Model {
     /// The classic course model: poly6 density, the combined pressure and
     /// viscosity pair force, leapfrog, damped reflecting walls.
     Course,
+    /// Weakly compressible SPH (Monaghan 1994, 2005; Becker & Teschner
+    /// 2007): Wendland C2 kernel, Tait equation of state, the
+    /// momentum-conserving pressure term, Monaghan artificial viscosity,
+    /// free-slip walls with a semi-analytic wall term.
+    Wcsph,
 }
 
 /// How the lattice that fills bodies is laid out.
@@ -53,6 +58,9 @@ pub enum Lattice {
     Course,
     /// Coordinates `min + i * spacing` computed in `f64`.
     Exact,
+    /// Coordinates `min + (i + 1/2) * spacing` in `f64`: every particle
+    /// centred in its own lattice cube, half a spacing from the walls.
+    Staggered,
 }
 
 /// The rule of one side of the domain.
@@ -75,6 +83,61 @@ pub struct Domain {
     /// Rules of the sides in the order x_min, x_max, y_min, y_max, z_min,
     /// z_max.
     pub walls: [Wall; 6],
+    /// What the `wcsph` mirror particles of each reflecting side do to the
+    /// tangential velocity, in the same order.
+    pub slip: [Slip; 6],
+}
+
+/// The tangential condition of a reflecting side for `wcsph`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Slip {
+    /// Mirror particles keep the tangential velocity: no friction.
+    Free,
+    /// Mirror particles reverse the whole velocity, so the viscous term
+    /// brakes the flow along the wall (bed friction).
+    NoSlip,
+}
+
+/// A reflecting side of the domain, as a plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plane {
+    /// The axis it is normal to (0 = x, 1 = y, 2 = z).
+    pub axis: usize,
+    /// Its coordinate on that axis (m).
+    pub offset: f64,
+    /// `+1` when the fluid is on the side of larger coordinates (a minimum
+    /// side), `-1` otherwise.
+    pub inward: f64,
+    /// The side's tangential condition.
+    pub slip: Slip,
+}
+
+impl Plane {
+    /// Distance of `x` from the plane, positive on the fluid's side (m).
+    #[inline]
+    pub fn distance(&self, x: DVec3) -> f64 {
+        (x[self.axis] - self.offset) * self.inward
+    }
+}
+
+impl Domain {
+    /// The reflecting sides, in the order x_min, x_max, ..., z_max.
+    pub fn reflecting_planes(&self) -> Vec<Plane> {
+        (0..6)
+            .filter(|&w| self.walls[w] == Wall::Reflect)
+            .map(|w| Plane {
+                axis: w / 2,
+                offset: if w % 2 == 0 {
+                    self.min[w / 2]
+                } else {
+                    self.max[w / 2]
+                },
+                inward: if w % 2 == 0 { 1.0 } else { -1.0 },
+                slip: self.slip[w],
+            })
+            .collect()
+    }
 }
 
 /// The shape of a fluid body.
@@ -214,10 +277,18 @@ pub struct Scene {
     pub bulk_modulus: f64,
     /// Viscosity `mu` of the course pair force.
     pub viscosity: f64,
+    /// Speed of sound `c0` of the Tait equation (m/s), `wcsph` only: given,
+    /// or ten times the speed of a fall from the top of the fluid.
+    pub wcsph_sound_speed: f64,
+    /// Monaghan's artificial viscosity coefficient `alpha`, `wcsph` only.
+    pub alpha: f64,
     /// Particle mass (kg); `None` for the course's mass normalisation.
     pub mass: Option<f64>,
     /// Gravity (m/s^2).
     pub gravity: DVec3,
+    /// Time over which gravity rises smoothly from zero to its full value
+    /// (s); 0 applies it at once. See [`gravity_ramp_factor`].
+    pub gravity_ramp: f64,
     /// Fraction of the speed a particle keeps at a reflecting wall.
     pub restitution: f64,
     /// Lattice spacing of the initial fill (m).
@@ -325,8 +396,22 @@ impl Scene {
     pub fn sound_speed(&self) -> f64 {
         match self.model {
             Model::Course => self.bulk_modulus.sqrt(),
+            Model::Wcsph => self.wcsph_sound_speed,
         }
     }
+}
+
+/// The fraction of gravity applied at time `t` (s) with a ramp of `ramp`
+/// seconds: `(1 + sin(pi (t / ramp - 1/2))) / 2` for `t < ramp`, else 1. It
+/// rises from 0 to 1 with zero slope at both ends: the smooth start of the
+/// hydrostatic tank of Adami, Hu & Adams (2012, J. Comput. Phys. 231, sec.
+/// 4.1), so a fluid at rest density compresses under its weight slowly
+/// against its acoustic period and starts no pressure wave.
+pub fn gravity_ramp_factor(t: f64, ramp: f64) -> f64 {
+    if t >= ramp {
+        return 1.0;
+    }
+    0.5 * (1.0 + (std::f64::consts::PI * (t / ramp - 0.5)).sin())
 }
 
 struct Validator<'a> {
@@ -422,10 +507,22 @@ impl Validator<'_> {
                 })
                 .collect(),
         };
-        let model = match f.model.map(|m| *m.get_ref()) {
+        let model = match f.model.as_ref().map(|m| *m.get_ref()) {
             None | Some(ModelName::Course) => Model::Course,
+            Some(ModelName::Wcsph) => Model::Wcsph,
         };
-        let h = self.positive("h", f.h, 0.05)?;
+        // The course fills at h / 1.3; wcsph's kernel reaches two spacings.
+        let spacing_per_h = match model {
+            Model::Course => 1.3,
+            Model::Wcsph => 2.0,
+        };
+        let given_spacing = match f.spacing {
+            None => None,
+            s => Some(self.positive("spacing", s, 0.0)?),
+        };
+        let h_default = given_spacing.map_or(0.05, |s| s * spacing_per_h);
+        let h = self.positive("h", f.h, h_default)?;
+        let spacing = given_spacing.unwrap_or(h / spacing_per_h);
         let rho0 = self.positive("rho0", f.rho0, 1000.0)?;
         let k = self.in_closed("k", f.k, 1000.0, 0.0, f64::MAX)?;
         let cfl_span = f.cfl.as_ref().map(|c| c.span());
@@ -470,11 +567,17 @@ impl Validator<'_> {
             Some(g) => self.vector("gravity", g)?,
             None => DVec3::new(0.0, -9.8, 0.0),
         };
+        let gravity_ramp = self.in_closed("gravity_ramp", f.gravity_ramp, 0.0, 0.0, f64::MAX)?;
         let restitution = self.in_closed("restitution", f.restitution, 0.75, 0.0, 1.0)?;
-        let spacing = self.positive("spacing", f.spacing, h / 1.3)?;
+        let given_c0 = match f.c0 {
+            None => None,
+            c0 => Some(self.positive("c0", c0, 0.0)?),
+        };
+        let alpha = self.in_closed("alpha", f.alpha, 0.05, 0.0, 10.0)?;
         let lattice = match f.lattice.as_ref().map(|l| *l.get_ref()) {
             None | Some(LatticeName::Course) => Lattice::Course,
             Some(LatticeName::Exact) => Lattice::Exact,
+            Some(LatticeName::Staggered) => Lattice::Staggered,
         };
         let cell_size = f.cell_size.map(|c| *c.get_ref()).unwrap_or_default();
         let frames = self.count("frames", f.frames, 120)?;
@@ -567,6 +670,29 @@ impl Validator<'_> {
             bodies.push(self.body(i, b.into_inner(), span.clone(), &domain)?);
             spans.push(span);
         }
+        // Ten times the speed of a fall from the top of the fluid to the
+        // domain's floor (along gravity), plus the fastest initial velocity:
+        // density then varies by about 1 % (Monaghan 1994, sec. 3).
+        let wcsph_sound_speed = given_c0.unwrap_or_else(|| {
+            let down = gravity.normalize_or_zero();
+            let floor = corners(domain.min, domain.max)
+                .map(|c| c.dot(down))
+                .into_iter()
+                .fold(f64::MIN, f64::max);
+            let top = bodies
+                .iter()
+                .flat_map(|b| {
+                    let (lo, hi) = b.shape.bounds();
+                    corners(lo, hi).map(|c| c.dot(down))
+                })
+                .fold(f64::MAX, f64::min);
+            let fall = (floor - top).max(0.0);
+            let v0 = bodies
+                .iter()
+                .map(|b| b.velocity.length())
+                .fold(0.0, f64::max);
+            10.0 * (2.0 * gravity.length() * fall + v0 * v0).sqrt().max(1e-3)
+        });
         let scene = Scene {
             name,
             description: f.description.map(|d| d.into_inner()).unwrap_or_default(),
@@ -577,8 +703,11 @@ impl Validator<'_> {
             rest_density: rho0,
             bulk_modulus: k,
             viscosity: mu,
+            wcsph_sound_speed,
+            alpha,
             mass,
             gravity,
+            gravity_ramp,
             restitution,
             spacing,
             lattice,
@@ -599,6 +728,7 @@ impl Validator<'_> {
                 min: DVec3::ZERO,
                 max: DVec3::ONE,
                 walls: [Wall::Reflect; 6],
+                slip: [Slip::Free; 6],
             });
         };
         let span = d.span();
@@ -624,21 +754,53 @@ impl Validator<'_> {
         }
         let walls = match d.walls {
             None => [Wall::Reflect; 6],
-            Some(w) => self.walls(w)?,
+            Some(w) => self.per_side(
+                "domain.walls",
+                w,
+                &[("reflect", Wall::Reflect), ("open", Wall::Open)],
+                Wall::Reflect,
+            )?,
         };
-        Ok(Domain { min, max, walls })
+        let slip = match d.slip {
+            None => [Slip::Free; 6],
+            Some(w) => self.per_side(
+                "domain.slip",
+                w,
+                &[("free", Slip::Free), ("no_slip", Slip::NoSlip)],
+                Slip::Free,
+            )?,
+        };
+        Ok(Domain {
+            min,
+            max,
+            walls,
+            slip,
+        })
     }
 
-    fn walls(&self, w: S<toml::Value>) -> Result<[Wall; 6], SceneError> {
+    /// A per-side setting `key`: one of `options` for all six sides, or a
+    /// table with `default` and the sides `x_min` ... `z_max`.
+    fn per_side<T: Copy>(
+        &self,
+        key: &str,
+        w: S<toml::Value>,
+        options: &[(&str, T)],
+        default: T,
+    ) -> Result<[T; 6], SceneError> {
         const SIDES: [&str; 6] = ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"];
         let span = w.span();
-        let rule = |key: &str, v: &toml::Value| match v.as_str() {
-            Some("reflect") => Ok(Wall::Reflect),
-            Some("open") => Ok(Wall::Open),
-            _ => Err(self.error(
-                span.clone(),
-                format!("`{key}` must be \"reflect\" or \"open\", got {v}"),
-            )),
+        let names: Vec<String> = options.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+        let choose = |key: &str, v: &toml::Value| {
+            options
+                .iter()
+                .find(|(n, _)| v.as_str() == Some(n))
+                .map(|&(_, t)| t)
+                .ok_or_else(|| {
+                    self.error(
+                        span.clone(),
+                        format!("`{key}` must be {}, got {v}", names.join(" or ")),
+                    )
+                })
         };
         match w.get_ref() {
             toml::Value::Table(t) => {
@@ -649,24 +811,24 @@ impl Validator<'_> {
                     return Err(self.error(
                         span,
                         format!(
-                            "`domain.walls` has no side `{bad}`; the sides are default, {}",
+                            "`{key}` has no side `{bad}`; the sides are default, {}",
                             SIDES.join(", ")
                         ),
                     ));
                 }
                 let default = match t.get("default") {
-                    Some(v) => rule("domain.walls.default", v)?,
-                    None => Wall::Reflect,
+                    Some(v) => choose(&format!("{key}.default"), v)?,
+                    None => default,
                 };
-                let mut walls = [default; 6];
-                for (wall, side) in walls.iter_mut().zip(SIDES) {
+                let mut sides = [default; 6];
+                for (value, side) in sides.iter_mut().zip(SIDES) {
                     if let Some(v) = t.get(side) {
-                        *wall = rule(&format!("domain.walls.{side}"), v)?;
+                        *value = choose(&format!("{key}.{side}"), v)?;
                     }
                 }
-                Ok(walls)
+                Ok(sides)
             }
-            v => Ok([rule("domain.walls", v)?; 6]),
+            v => Ok([choose(key, v)?; 6]),
         }
     }
 
@@ -761,6 +923,17 @@ impl Validator<'_> {
         }
         Ok(Body { shape, velocity })
     }
+}
+
+/// The eight corners of the box `[lo, hi]`.
+fn corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
+    std::array::from_fn(|i| {
+        DVec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        )
+    })
 }
 
 fn shape_label(s: ShapeName) -> &'static str {
