@@ -1,10 +1,17 @@
-//! Consumes a scene and produces timing and memory figures of full
-//! simulation steps (no output), for `sparsph bench step` and the
-//! benchmarks: median step time, particle-steps per second, allocated bytes
-//! and peak resident memory per particle.
+//! Consumes a scene (or a generated point set) and produces timing and
+//! memory figures, for `sparsph bench` and the benchmarks: of full
+//! simulation steps (median step time, particle-steps per second, bytes per
+//! particle), and of the neighbour search alone (build and step times,
+//! directed pairs, bytes per point).
 
 use std::time::Instant;
 
+use glam::DVec3;
+
+use crate::hash::table::TableConfig;
+use crate::hash::{CellGeometry, CellSize, SpatialHash};
+use crate::neighbors::NeighborLists;
+use crate::particles::Particles;
 use crate::scene::Scene;
 use crate::sim::Simulation;
 
@@ -38,6 +45,8 @@ pub struct StepReport {
     pub table_capacity: usize,
     /// Volume of the domain (m^3).
     pub domain_volume: f64,
+    /// Whether the neighbour pass counted its lookups.
+    pub hash_stats: bool,
 }
 
 /// Peak resident memory of this process (bytes), from `/proc/self/status`.
@@ -49,9 +58,11 @@ pub fn peak_rss_bytes() -> Option<u64> {
 }
 
 /// Builds the simulation, takes `warmup` untimed steps, then times `steps`
-/// single steps.
-pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize) -> StepReport {
+/// single steps; with `count_lookups`, stage 3 counts its table lookups
+/// (`sparsph run --hash-stats`), to measure what the counting costs.
+pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bool) -> StepReport {
     let mut sim = Simulation::new(scene);
+    sim.count_lookups(count_lookups);
     for _ in 0..warmup {
         sim.step();
     }
@@ -80,5 +91,166 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize) -> StepReport {
         cells: sim.hash().cells().len(),
         table_capacity: sim.hash().table().capacity(),
         domain_volume: (scene.domain.max - scene.domain.min).element_product(),
+        hash_stats: count_lookups,
+    }
+}
+
+/// The point sets of `sparsph bench neighbors`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PointSet {
+    /// A cubic lattice of unit spacing, `round(n^(1/3))` points per side.
+    Lattice,
+    /// 64 balls of unit-spaced lattice points (`n / 64` each), at seeded
+    /// random places in a domain 30 600 units wide and 1 000 high.
+    Droplets,
+}
+
+/// What `sparsph bench neighbors` measured.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct NeighborReport {
+    /// The point set.
+    pub set: PointSet,
+    /// Points.
+    pub points: usize,
+    /// Search radius.
+    pub radius: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// First sort and table build on the unsorted points (s).
+    pub build_s: f64,
+    /// Median of the timed search steps (s): after a small random
+    /// displacement, the sort by cell, the table and the full CSR lists.
+    pub step_s: f64,
+    /// Fastest step (s).
+    pub min_step_s: f64,
+    /// Timed steps.
+    pub steps: usize,
+    /// Directed pairs with `r < radius` on the undisplaced points.
+    pub pairs: usize,
+    /// Directed pairs after the last displacement.
+    pub pairs_displaced: usize,
+    /// Bytes of the search structure and the lists per point (hash, keys,
+    /// sort buffers, CSR lists; positions included).
+    pub bytes_per_point: f64,
+    /// Peak resident memory of the process per point, where known.
+    pub peak_rss_per_point: Option<f64>,
+}
+
+/// A small xorshift generator: the benchmark's points and displacements
+/// depend only on the seed.
+struct XorShift(u64);
+
+impl XorShift {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+
+    /// Uniform in `[0, 1)`.
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The points of `set` with about `n` points in all.
+pub fn points(set: PointSet, n: usize, seed: u64) -> Vec<DVec3> {
+    let mut rng = XorShift(seed | 1);
+    match set {
+        PointSet::Lattice => {
+            let side = (n as f64).cbrt().round().max(1.0) as usize;
+            let mut p = Vec::with_capacity(side * side * side);
+            for x in 0..side {
+                for y in 0..side {
+                    for z in 0..side {
+                        p.push(DVec3::new(x as f64, y as f64, z as f64));
+                    }
+                }
+            }
+            p
+        }
+        PointSet::Droplets => {
+            let per = (n / 64).max(1);
+            // The radius of a ball holding `per` unit-lattice points.
+            let r = (3.0 * per as f64 / (4.0 * std::f64::consts::PI)).cbrt();
+            let reach = r.ceil() as i64 + 1;
+            let mut ball = Vec::new();
+            for x in -reach..=reach {
+                for y in -reach..=reach {
+                    for z in -reach..=reach {
+                        ball.push(DVec3::new(x as f64, y as f64, z as f64));
+                    }
+                }
+            }
+            ball.sort_by(|a, b| a.length_squared().total_cmp(&b.length_squared()));
+            ball.truncate(per);
+            let mut p = Vec::with_capacity(per * 64);
+            for _ in 0..64 {
+                let centre = DVec3::new(
+                    rng.unit() * 30_600.0,
+                    rng.unit() * 1_000.0,
+                    rng.unit() * 30_600.0,
+                );
+                p.extend(ball.iter().map(|&b| centre + b));
+            }
+            p
+        }
+    }
+}
+
+/// Builds the neighbour search over `points` for `radius`, then times
+/// `steps` search steps, each after moving every point by up to 0.05
+/// radius on each axis (seeded, untimed).
+pub fn bench_neighbors(
+    set: PointSet,
+    points: Vec<DVec3>,
+    radius: f64,
+    steps: usize,
+    seed: u64,
+) -> NeighborReport {
+    let n = points.len();
+    let (lo, hi) = points
+        .iter()
+        .fold((DVec3::MAX, DVec3::MIN), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
+    let geometry = CellGeometry::new(0.5 * (lo + hi), radius, CellSize::H);
+    let mut hash = SpatialHash::new(geometry, TableConfig::default());
+    let mut particles = Particles::at_rest(points);
+    let t = Instant::now();
+    hash.sort(&mut particles);
+    hash.build();
+    let build_s = t.elapsed().as_secs_f64();
+    let mut lists = NeighborLists::build(&hash, &particles.position);
+    let pairs = lists.pair_count();
+    let mut rng = XorShift(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
+    let mut times = Vec::new();
+    for _ in 0..steps.max(1) {
+        for x in &mut particles.position {
+            *x += DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * (0.1 * radius);
+        }
+        let t = Instant::now();
+        hash.sort(&mut particles);
+        hash.build();
+        lists.rebuild(&hash, &particles.position);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    let bytes = hash.allocated_bytes() + lists.allocated_bytes() + n * size_of::<DVec3>();
+    NeighborReport {
+        set,
+        points: n,
+        radius,
+        threads: rayon::current_num_threads(),
+        build_s,
+        step_s: times[times.len() / 2],
+        min_step_s: times[0],
+        steps: times.len(),
+        pairs,
+        pairs_displaced: lists.pair_count(),
+        bytes_per_point: bytes as f64 / n.max(1) as f64,
+        peak_rss_per_point: peak_rss_bytes().map(|b| b as f64 / n.max(1) as f64),
     }
 }

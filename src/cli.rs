@@ -66,6 +66,36 @@ pub enum BenchCommand {
         /// Worker threads (default: one per core).
         #[arg(long)]
         threads: Option<usize>,
+        /// Count the hash's lookups as `sparsph run --hash-stats` does (to
+        /// measure its cost).
+        #[arg(long)]
+        hash_stats: bool,
+    },
+    /// Time the neighbour search alone on generated points: the first
+    /// build, then search steps (sort, table, full CSR lists) after small
+    /// random displacements; the last line is JSON.
+    #[command(after_help = "Examples:\n  \
+        sparsph bench neighbors --points lattice --n 1000000 --radius 2\n  \
+        sparsph bench neighbors --points droplets --n 1000000 --radius 2")]
+    Neighbors {
+        /// The point set.
+        #[arg(long, value_enum, default_value_t = bench::PointSet::Lattice)]
+        points: bench::PointSet,
+        /// Points in all (the lattice takes the nearest cube).
+        #[arg(long, default_value_t = 1_000_000)]
+        n: usize,
+        /// Search radius (the points are unit-spaced).
+        #[arg(long, default_value_t = 2.0)]
+        radius: f64,
+        /// Timed search steps (the median is reported; at least 5 is usual).
+        #[arg(long, default_value_t = 7)]
+        steps: usize,
+        /// Seed of the droplet places and the displacements.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Worker threads (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
@@ -89,6 +119,11 @@ pub struct RunArgs {
     /// Worker threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Profile the spatial hash: write NAME_hash.csv (one row per frame:
+    /// load, probe lengths, collision rates, clusters, particles per cell)
+    /// and the headline figures into each frame's field data.
+    #[arg(long)]
+    pub hash_stats: bool,
 }
 
 /// Runs the command.
@@ -101,10 +136,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             warmup,
             steps,
             threads,
+            hash_stats,
         }) => {
             let scene = load_scene(scene.as_deref(), &set)?;
-            let report =
-                thread_pool(threads)?.install(|| bench::bench_steps(&scene, warmup, steps));
+            let report = thread_pool(threads)?
+                .install(|| bench::bench_steps(&scene, warmup, steps, hash_stats));
             println!(
                 "{}: {} particles, {} threads: {:.3} ms per step (median of {}), {:.3e} \
                  particle-steps/s, {:.0} B/particle allocated{}",
@@ -121,6 +157,42 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         ", {:.0} B/particle peak RSS",
                         b as f64 / report.particles as f64
                     ))
+                    .unwrap_or_default()
+            );
+            println!("{}", serde_json::to_string(&report)?);
+            Ok(())
+        }
+        Command::Bench(BenchCommand::Neighbors {
+            points,
+            n,
+            radius,
+            steps,
+            seed,
+            threads,
+        }) => {
+            anyhow::ensure!(
+                radius.is_finite() && radius > 0.0,
+                "`--radius` must be a positive number, got {radius}"
+            );
+            anyhow::ensure!(n >= 1, "`--n` must be at least 1");
+            let report = thread_pool(threads)?.install(|| {
+                bench::bench_neighbors(points, bench::points(points, n, seed), radius, steps, seed)
+            });
+            println!(
+                "{:?}: {} points, radius {}, {} threads: build {:.4} s, step {:.4} s (median of {}), \
+                 {} directed pairs, {:.0} B/point{}",
+                report.set,
+                report.points,
+                report.radius,
+                report.threads,
+                report.build_s,
+                report.step_s,
+                report.steps,
+                report.pairs,
+                report.bytes_per_point,
+                report
+                    .peak_rss_per_point
+                    .map(|b| format!(", {b:.0} B/point peak RSS"))
                     .unwrap_or_default()
             );
             println!("{}", serde_json::to_string(&report)?);
@@ -175,7 +247,10 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         ProgressBar::hidden()
     };
     let summary = pool.install(|| {
-        run::run(&scene, &out, |frame, sim| {
+        let options = run::RunOptions {
+            hash_stats: args.hash_stats,
+        };
+        run::run(&scene, &out, options, |frame, sim| {
             bar.set_position(frame as u64 + 1);
             bar.set_message(format!("t = {:.4} s", sim.time()));
         })

@@ -7,6 +7,7 @@ use std::ops::Range;
 use glam::{DVec3, I64Vec3};
 use rayon::prelude::*;
 
+use crate::hash::stats::{LookupCounts, LookupRecorder, NoCount};
 use crate::hash::{CellSize, SpatialHash, morton};
 use crate::scene::Slip;
 
@@ -58,6 +59,19 @@ impl StencilCache {
     /// the fixed stencil order (some may be empty).
     #[inline]
     pub fn candidates(&mut self, hash: &SpatialHash, key: u64, x: DVec3) -> &[Range<u32>] {
+        self.candidates_recording(hash, key, x, &mut NoCount)
+    }
+
+    /// Like [`StencilCache::candidates`], and reports each table lookup it
+    /// makes (27 per new cell) to `recorder`.
+    #[inline]
+    pub fn candidates_recording<R: LookupRecorder>(
+        &mut self,
+        hash: &SpatialHash,
+        key: u64,
+        x: DVec3,
+        recorder: &mut R,
+    ) -> &[Range<u32>] {
         let geometry = &hash.geometry;
         if self.key != Some(key) {
             self.key = Some(key);
@@ -65,10 +79,14 @@ impl StencilCache {
             // range (`CellGeometry::key_of`), so every offset has a key.
             for (range, offset) in self.around.iter_mut().zip(OFFSETS) {
                 let o = [offset.x as i8, offset.y as i8, offset.z as i8];
-                *range = hash
-                    .table()
-                    .find(morton::offset_unchecked(key, o))
-                    .unwrap_or(0..0);
+                let neighbour = morton::offset_unchecked(key, o);
+                *range = if !R::COUNTS {
+                    hash.table().find(neighbour).unwrap_or(0..0)
+                } else {
+                    let (found, probes) = hash.table().find_counting(neighbour);
+                    recorder.record(found.is_some(), probes);
+                    found.unwrap_or(0..0)
+                };
             }
         }
         if geometry.cell_size == CellSize::H {
@@ -228,23 +246,42 @@ impl NeighborLists {
     /// Rebuilds the lists in place for new positions (the hash must have
     /// been built for them).
     pub fn rebuild(&mut self, hash: &SpatialHash, positions: &[DVec3]) {
+        self.rebuild_recording::<NoCount>(hash, positions);
+    }
+
+    /// Like [`NeighborLists::rebuild`], and counts every table lookup of the
+    /// pass (hits and misses with their probe lengths). The lookups are the
+    /// pass's own: 27 per cell a task meets (a cell split between two tasks
+    /// is looked up by both).
+    pub fn rebuild_counting(&mut self, hash: &SpatialHash, positions: &[DVec3]) -> LookupCounts {
+        self.rebuild_recording::<LookupCounts>(hash, positions)
+    }
+
+    fn rebuild_recording<R: LookupRecorder + Default + Send>(
+        &mut self,
+        hash: &SpatialHash,
+        positions: &[DVec3],
+    ) -> R {
         let n = positions.len();
         assert_eq!(hash.keys().len(), n, "hash built for other particles");
         let r2 = (hash.geometry.radius as f32).powi(2);
         self.chunks
             .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
         self.len = n;
-        self.chunks
+        let recorders: Vec<R> = self
+            .chunks
             .par_iter_mut()
             .enumerate()
-            .for_each(|(c, list)| {
+            .map(|(c, list)| {
+                let mut recorder = R::default();
                 list.offsets.clear();
                 list.indices.clear();
                 list.offsets.push(0);
                 let mut cache = StencilCache::default();
                 for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let xi = positions[i];
-                    for range in cache.candidates(hash, hash.keys()[i], xi) {
+                    let key = hash.keys()[i];
+                    for range in cache.candidates_recording(hash, key, xi, &mut recorder) {
                         for j in range.clone() {
                             if j as usize != i && within(xi, positions[j as usize], r2).is_some() {
                                 list.indices.push(j);
@@ -253,7 +290,14 @@ impl NeighborLists {
                     }
                     list.offsets.push(list.indices.len() as u32);
                 }
-            });
+                recorder
+            })
+            .collect();
+        // Merged in task order, so the totals do not depend on the threads.
+        recorders.into_iter().fold(R::default(), |mut all, r| {
+            all.merge(r);
+            all
+        })
     }
 
     /// Calls `visit(i, neighbours_of_i)` for every particle in parallel and

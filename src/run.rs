@@ -6,8 +6,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::error::{Error, Result};
+use crate::hash::stats::Stats;
 use crate::io::series::Series;
 use crate::io::vtk::{Frame, write_vtu};
+use crate::io::write_atomic;
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
 
@@ -41,6 +43,20 @@ impl RunSummary {
     }
 }
 
+/// What a run writes besides its frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Count the hash's lookups and write `NAME_hash.csv` (one row of
+    /// [`Stats`] per frame) and the headline figures into each frame's
+    /// field data.
+    pub hash_stats: bool,
+}
+
+/// The file name of the hash statistics of a scene called `name`.
+pub fn hash_stats_file_name(name: &str) -> String {
+    format!("{name}_hash.csv")
+}
+
 /// The file name of frame `frame` of a scene called `name`.
 pub fn frame_file_name(name: &str, frame: u32) -> String {
     format!("{name}_{frame:04}.vtu")
@@ -54,6 +70,7 @@ pub fn frame_file_name(name: &str, frame: u32) -> String {
 pub fn run(
     scene: &Scene,
     out: &Path,
+    options: RunOptions,
     mut on_frame: impl FnMut(u32, &Simulation),
 ) -> Result<RunSummary> {
     let started = Instant::now();
@@ -62,6 +79,12 @@ pub fn run(
         error,
     })?;
     let mut sim = Simulation::new(scene);
+    let mut hash_csv = options
+        .hash_stats
+        .then(|| format!("frame,time,{}\n", Stats::CSV_HEADER));
+    if options.hash_stats {
+        sim.count_lookups(true);
+    }
     let initial_particles = sim.particles().len();
     let mut series = Series::new(out, &format!("{}.pvd", scene.name));
     let mut stepping = Duration::ZERO;
@@ -74,7 +97,14 @@ pub fn run(
             stepping += t.elapsed();
         }
         sim.check_finite()?;
-        write_frame(&sim, out, &scene.name, frame, &mut series)?;
+        let stats = hash_csv.as_ref().map(|_| sim.hash_stats());
+        write_frame(&sim, out, &scene.name, frame, stats.as_ref(), &mut series)?;
+        if let (Some(csv), Some(stats)) = (hash_csv.as_mut(), &stats) {
+            csv.push_str(&format!("{frame},{:.9},{}\n", sim.time(), stats.csv_row()));
+            write_atomic(&out.join(hash_stats_file_name(&scene.name)), |w| {
+                w.write_all(csv.as_bytes())
+            })?;
+        }
         on_frame(frame, &sim);
     }
     Ok(RunSummary {
@@ -119,15 +149,28 @@ fn write_frame(
     out: &Path,
     name: &str,
     frame: u32,
+    stats: Option<&Stats>,
     series: &mut Series,
 ) -> Result<()> {
     let p = sim.particles();
     let file = frame_file_name(name, frame);
-    let fields = [
+    let mut fields = vec![
         ("step", sim.steps() as f64),
         ("removed_particles", sim.removed() as f64),
         ("particle_mass", sim.mass() as f64),
     ];
+    if let Some(s) = stats {
+        let lookups = s.lookups.clone().unwrap_or_default();
+        fields.extend([
+            ("hash_cells", s.cells as f64),
+            ("hash_load", s.load),
+            ("hash_hit_probes_mean", lookups.hits.mean()),
+            ("hash_miss_probes_mean", lookups.misses.mean()),
+            ("hash_collision_rate", lookups.collision_rate()),
+            ("hash_longest_cluster", s.longest_cluster as f64),
+            ("hash_empty_stencil_share", lookups.empty_share()),
+        ]);
+    }
     write_vtu(
         &out.join(&file),
         &Frame {

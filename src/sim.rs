@@ -9,6 +9,7 @@ use crate::density;
 use crate::error::{Error, Result};
 use crate::forces::{self, CourseForce, ForceInput, WcsphForce};
 use crate::hash::SpatialHash;
+use crate::hash::stats::{LookupCounts, Stats};
 use crate::integrate;
 use crate::integrate::Walls;
 use crate::kernel::{CourseKernel, WendlandKernel};
@@ -88,6 +89,10 @@ pub struct Simulation {
     removed: u64,
     escaped: Vec<bool>,
     pressure_terms: Vec<f32>,
+    /// Whether stage 3 counts its table lookups ([`Simulation::count_lookups`]),
+    /// and what the last counting pass saw.
+    counting: bool,
+    lookups: Option<LookupCounts>,
 }
 
 impl Simulation {
@@ -143,6 +148,8 @@ impl Simulation {
             removed: 0,
             escaped: Vec::new(),
             pressure_terms: Vec::new(),
+            counting: false,
+            lookups: None,
         };
         let mass = match (scene.mass, &sim.physics) {
             (Some(m), _) => m as f32,
@@ -196,9 +203,7 @@ impl Simulation {
     /// pass time `limit` (s); a step that reaches it ends exactly on it.
     pub fn step_until(&mut self, limit: f64) {
         if !self.density_current {
-            self.hash.sort(&mut self.particles);
-            self.hash.build();
-            self.neighbors.rebuild(&self.hash, &self.particles.position);
+            self.search();
             self.compute_density();
         }
         self.compute_forces();
@@ -232,10 +237,42 @@ impl Simulation {
         if self.density_current {
             return;
         }
+        self.search();
+        self.compute_density();
+    }
+
+    /// Stages 1-3: sort, table, neighbour lists (counting the lookups when
+    /// asked; the choice is made once per pass, not per lookup).
+    fn search(&mut self) {
         self.hash.sort(&mut self.particles);
         self.hash.build();
-        self.neighbors.rebuild(&self.hash, &self.particles.position);
-        self.compute_density();
+        if self.counting {
+            let counts = self
+                .neighbors
+                .rebuild_counting(&self.hash, &self.particles.position);
+            self.lookups = Some(counts);
+        } else {
+            self.neighbors.rebuild(&self.hash, &self.particles.position);
+        }
+    }
+
+    /// Makes stage 3 count every table lookup from now on (for
+    /// [`Simulation::hash_stats`]), or stop counting.
+    /// Turning it on reruns stages 1-4 at the current positions (which
+    /// changes nothing but the counts), so the current state has them too.
+    pub fn count_lookups(&mut self, on: bool) {
+        self.counting = on;
+        self.lookups = None;
+        if on {
+            self.density_current = false;
+            self.refresh_density();
+        }
+    }
+
+    /// The statistics of the spatial hash as the last stage 2 built it,
+    /// with the lookups of the last stage 3 when they were counted.
+    pub fn hash_stats(&self) -> Stats {
+        Stats::scan(&self.hash, self.lookups.clone())
     }
 
     fn compute_density(&mut self) {

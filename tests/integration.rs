@@ -2,7 +2,9 @@
 //! integration test suite, one module per behaviour area.
 
 mod integration {
+    mod bench;
     mod cli;
+    mod hash_stats;
     mod neighbors;
     mod output;
     mod physics;

@@ -6,7 +6,10 @@
 //! particle count, never the volume of the domain.
 
 pub mod morton;
+pub mod order;
+pub mod profile;
 pub mod sort;
+pub mod stats;
 pub mod table;
 
 use glam::{DVec3, I64Vec3};

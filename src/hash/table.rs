@@ -49,15 +49,44 @@ pub enum HashFunction {
     Fibonacci,
     /// The 64-bit finaliser of MurmurHash3 (`fmix64`), then masked.
     Murmur,
+    /// ahash's `RandomState` with fixed seeds (so runs are reproducible),
+    /// then masked.
+    Ahash,
+    /// The three-prime XOR hash of Teschner et al. (2003, "Optimized
+    /// spatial hashing for collision detection of deformable objects",
+    /// sec. 4.1) on the cell coordinates decoded from the Morton key:
+    /// `(x 73856093 ^ y 19349663 ^ z 83492791) mod capacity`.
+    Teschner,
 }
+
+/// The fixed seeds of [`HashFunction::Ahash`].
+static AHASH: ahash::RandomState = ahash::RandomState::with_seeds(
+    0x243f_6a88_85a3_08d3,
+    0x1319_8a2e_0370_7344,
+    0xa409_3822_299f_31d0,
+    0x082e_fa98_ec4e_6c89,
+);
 
 impl HashFunction {
     /// Every variant, for sweeps.
-    pub const ALL: [HashFunction; 3] = [
+    pub const ALL: [HashFunction; 5] = [
         HashFunction::Masked,
         HashFunction::Fibonacci,
         HashFunction::Murmur,
+        HashFunction::Ahash,
+        HashFunction::Teschner,
     ];
+
+    /// The name a scene file uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            HashFunction::Masked => "masked",
+            HashFunction::Fibonacci => "fibonacci",
+            HashFunction::Murmur => "murmur",
+            HashFunction::Ahash => "ahash",
+            HashFunction::Teschner => "teschner",
+        }
+    }
 
     /// The home slot of `key` in a table of `2^bits` slots.
     #[inline]
@@ -75,6 +104,14 @@ impl HashFunction {
                 x = x.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
                 x ^= x >> 33;
                 x & mask
+            }
+            HashFunction::Ahash => AHASH.hash_one(key) & mask,
+            HashFunction::Teschner => {
+                let c = crate::hash::morton::decode(key);
+                ((c.x as u64).wrapping_mul(73_856_093)
+                    ^ (c.y as u64).wrapping_mul(19_349_663)
+                    ^ (c.z as u64).wrapping_mul(83_492_791))
+                    & mask
             }
         }) as usize
     }
@@ -103,6 +140,12 @@ impl Probing {
     }
 }
 
+/// The default maximum load: with Fibonacci hashing and linear probing it
+/// keeps the mean probes per miss under 2 on every shipped scene (at most
+/// 1.69, `hash-profile` and `sparsph run --hash-stats`; at 0.5 the splash
+/// reaches 2.43). The table's load then lies in (0.2, 0.4].
+pub const DEFAULT_MAX_LOAD: f64 = 0.4;
+
 /// The choices that shape a table.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 pub struct TableConfig {
@@ -119,7 +162,7 @@ impl Default for TableConfig {
         TableConfig {
             hash: HashFunction::default(),
             probing: Probing::default(),
-            max_load: 0.5,
+            max_load: DEFAULT_MAX_LOAD,
         }
     }
 }
@@ -196,6 +239,34 @@ impl CellTable {
         }
         debug_assert_eq!(self.len, cells, "rebuild was told {cells} cells");
         debug_assert!(self.len as f64 <= self.config.max_load * self.capacity() as f64);
+    }
+
+    /// Empties the table, gives it `capacity` slots (a power of two, at
+    /// least [`MIN_CAPACITY`], with room for `cells` under `max_load`) and
+    /// inserts the entries: for sweeps over the load factor.
+    ///
+    /// # Panics
+    /// When `capacity` breaks those rules.
+    pub fn rebuild_with_capacity(
+        &mut self,
+        capacity: usize,
+        cells: usize,
+        entries: impl IntoIterator<Item = (u64, u32, u32)>,
+    ) {
+        assert!(
+            capacity.is_power_of_two() && capacity >= MIN_CAPACITY,
+            "capacity {capacity} is not a power of two of at least {MIN_CAPACITY}"
+        );
+        assert!(
+            cells as f64 <= self.config.max_load * capacity as f64 && cells < capacity,
+            "{cells} cells exceed the maximum load {} of {capacity} slots",
+            self.config.max_load
+        );
+        self.reset(capacity);
+        for (key, start, end) in entries {
+            self.insert(key, start..end);
+        }
+        debug_assert_eq!(self.len, cells, "rebuild was told {cells} cells");
     }
 
     /// Inserts a key that is not yet present. Returns the number of slots

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use sparsph::io::series::Series;
 use sparsph::io::vtk::read_vtu;
-use sparsph::run::{frame_file_name, run};
+use sparsph::run::{RunOptions, frame_file_name, run};
 use sparsph::{Scene, Simulation};
 
 fn short_dam_break() -> Scene {
@@ -22,7 +22,7 @@ fn run_with_threads(scene: &Scene, out: &Path, threads: usize) {
         .num_threads(threads)
         .build()
         .unwrap()
-        .install(|| run(scene, out, |_, _| {}))
+        .install(|| run(scene, out, RunOptions::default(), |_, _| {}))
         .unwrap();
 }
 
@@ -31,11 +31,16 @@ fn pvd_lists_every_frame_with_its_time_and_each_frame_reads_back() {
     let scene = short_dam_break();
     let dir = tempfile::tempdir().unwrap();
     let mut last = None;
-    let summary = run(&scene, dir.path(), |frame, sim: &Simulation| {
-        if frame == scene.frames - 1 {
-            last = Some(sim.particles().clone());
-        }
-    })
+    let summary = run(
+        &scene,
+        dir.path(),
+        RunOptions::default(),
+        |frame, sim: &Simulation| {
+            if frame == scene.frames - 1 {
+                last = Some(sim.particles().clone());
+            }
+        },
+    )
     .unwrap();
     assert_eq!(summary.frames, 4);
     assert_eq!(summary.steps, scene.frame_step(3).unwrap());

@@ -1,0 +1,71 @@
+//! Consumes the benchmark entry points and the built binary and produces
+//! the checks that `sparsph bench neighbors` counts the published pairs on
+//! the exact lattice and reports its figures as JSON.
+
+use std::process::Command;
+
+use sparsph::bench::{PointSet, bench_neighbors, points};
+
+/// The directed pairs with `r < 2` on the exact 100^3 unit lattice, as
+/// published with the TreeNSearch comparison (25 463 592), found by the
+/// benchmark's own search.
+#[test]
+fn neighbour_bench_counts_the_published_pairs_on_the_100_cubed_lattice() {
+    let lattice = points(PointSet::Lattice, 1_000_000, 1);
+    assert_eq!(lattice.len(), 1_000_000);
+    let report = bench_neighbors(PointSet::Lattice, lattice, 2.0, 1, 1);
+    assert_eq!(report.pairs, 25_463_592);
+    // After the displacement the count is near, not equal: about half of
+    // the 5 880 000 pairs at exactly r = 2 move inside.
+    assert_ne!(report.pairs_displaced, report.pairs);
+    assert!((report.pairs_displaced as f64 / report.pairs as f64 - 1.0).abs() < 0.2);
+}
+
+#[test]
+fn droplets_are_64_balls_of_equal_size() {
+    let p = points(PointSet::Droplets, 64 * 1000, 7);
+    assert_eq!(p.len(), 64_000);
+    let report = bench_neighbors(PointSet::Droplets, p, 2.0, 1, 7);
+    // A ball of 1000 unit-lattice points: interior points have 32
+    // neighbours within r < 2, surface points fewer.
+    let per_point = report.pairs as f64 / report.points as f64;
+    assert!(per_point > 20.0 && per_point < 32.0, "{per_point}");
+}
+
+#[test]
+fn bench_neighbors_prints_a_json_summary_last() {
+    let out = Command::new(env!("CARGO_BIN_EXE_sparsph"))
+        .args([
+            "bench",
+            "neighbors",
+            "--points",
+            "droplets",
+            "--n",
+            "6400",
+            "--steps",
+            "5",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let last = stdout.lines().last().unwrap();
+    let json: serde_json::Value = serde_json::from_str(last).unwrap();
+    for key in [
+        "points",
+        "radius",
+        "threads",
+        "build_s",
+        "step_s",
+        "pairs",
+        "bytes_per_point",
+    ] {
+        assert!(json.get(key).is_some(), "{key} missing in {last}");
+    }
+    assert_eq!(json["points"], 6400);
+    assert_eq!(json["steps"], 5);
+}
