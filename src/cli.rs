@@ -28,7 +28,8 @@ pub enum Command {
     #[command(after_help = "Examples:\n  \
         sparsph run                                  # the built-in dam break, into out/dam_break\n  \
         sparsph run scenes/drop.toml --out out/drop\n  \
-        sparsph run --set h=0.025 --frames 40 --threads 2")]
+        sparsph run --set h=0.025 --frames 40 --threads 2\n  \
+        sparsph run --resume out/dam_break                   # continue after a crash or a kill")]
     Run(RunArgs),
     /// Time the simulator without writing output.
     #[command(subcommand)]
@@ -124,6 +125,17 @@ pub struct RunArgs {
     /// and the headline figures into each frame's field data.
     #[arg(long)]
     pub hash_stats: bool,
+    /// Write a checkpoint every N frames (frame 0 included; 0 for none;
+    /// default 10). The two newest are kept.
+    #[arg(long, value_name = "N")]
+    pub checkpoint_every: Option<u32>,
+    /// Continue the run in DIR from its newest valid checkpoint, with the
+    /// settings it recorded.
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Write into an output folder that holds files sparsph did not write.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
@@ -223,6 +235,26 @@ fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
 }
 
 fn run_scene(args: RunArgs) -> anyhow::Result<()> {
+    let pool = thread_pool(args.threads)?;
+    let resuming = args.resume.is_some();
+    if resuming {
+        let given: Vec<&str> = [
+            ("--out", args.out.is_some()),
+            ("--frames", args.frames.is_some()),
+            ("--steps-per-frame", args.steps_per_frame.is_some()),
+            ("--set", !args.set.is_empty()),
+            ("--hash-stats", args.hash_stats),
+            ("--checkpoint-every", args.checkpoint_every.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(flag, given)| given.then_some(flag))
+        .collect();
+        anyhow::ensure!(
+            given.is_empty(),
+            "`--resume` continues with the settings the checkpoint recorded; drop {}",
+            given.join(", ")
+        );
+    }
     let mut overrides = args.set.clone();
     if let Some(f) = args.frames {
         overrides.push(format!("frames={f}"));
@@ -230,14 +262,13 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     if let Some(s) = args.steps_per_frame {
         overrides.push(format!("steps_per_frame={s}"));
     }
-    let scene = load_scene(args.scene.as_deref(), &overrides)?;
-    let out = args
-        .out
-        .unwrap_or_else(|| Path::new("out").join(&scene.name));
-    let pool = thread_pool(args.threads)?;
-
+    let scene = match (&args.resume, &args.scene) {
+        (Some(_), None) => None,
+        _ => Some(load_scene(args.scene.as_deref(), &overrides)?),
+    };
+    let frames = scene.as_ref().map_or(0, |s| s.frames);
     let bar = if std::io::stderr().is_terminal() {
-        let bar = ProgressBar::new(scene.frames as u64);
+        let bar = ProgressBar::new(frames as u64);
         bar.set_style(
             ProgressStyle::with_template("{bar:40} frame {pos}/{len} {msg} [{elapsed} < {eta}]")
                 .expect("a valid template"),
@@ -246,17 +277,47 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     } else {
         ProgressBar::hidden()
     };
-    let summary = pool.install(|| {
-        let options = run::RunOptions {
-            hash_stats: args.hash_stats,
-        };
-        run::run(&scene, &out, options, |frame, sim| {
-            bar.set_position(frame as u64 + 1);
-            bar.set_message(format!("t = {:.4} s", sim.time()));
-        })
-    });
+    let progress = |frame: u32, sim: &crate::Simulation| {
+        bar.set_position(frame as u64 + 1);
+        bar.set_message(format!("t = {:.4} s", sim.time()));
+    };
+    let (summary, out) = match &args.resume {
+        Some(dir) => (
+            pool.install(|| run::resume(dir, scene.as_ref(), progress)),
+            dir.clone(),
+        ),
+        None => {
+            let scene = scene.as_ref().expect("loaded above");
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| Path::new("out").join(&scene.name));
+            let settings = run::RunSettings {
+                options: run::RunOptions {
+                    hash_stats: args.hash_stats,
+                },
+                checkpoint_every: args
+                    .checkpoint_every
+                    .unwrap_or(run::DEFAULT_CHECKPOINT_EVERY),
+                force: args.force,
+            };
+            (
+                pool.install(|| run::run(scene, &out, &settings, progress)),
+                out,
+            )
+        }
+    };
     bar.finish_and_clear();
-    let summary = summary?;
+    let summary = summary.map_err(|e| match e {
+        crate::Error::BlowUp { .. } => anyhow::Error::new(e).context(format!(
+            "the run stopped; the frames and the checkpoint in {} before it are complete",
+            out.display()
+        )),
+        e => e.into(),
+    })?;
+    for skipped in &summary.skipped_checkpoints {
+        eprintln!("sparsph: passed over {skipped}");
+    }
     let removed = if summary.removed > 0 {
         format!(" ({} removed through open sides)", summary.removed)
     } else {
@@ -265,7 +326,11 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     println!(
         "{}: {} particles{removed}, {} steps, {} frames in {:.2} s wall ({:.2} s stepping), \
          {:.3e} particle-steps/s, {} threads -> {}",
-        scene.name,
+        summary
+            .pvd
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         summary.initial_particles,
         summary.steps,
         summary.frames,

@@ -39,6 +39,29 @@ pub enum Error {
         message: String,
     },
 
+    /// A checkpoint could not be written or is unusable.
+    #[error("checkpoint {}: {message}", path.display())]
+    Checkpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// What is wrong with it, in words.
+        message: String,
+    },
+
+    /// The output folder holds files that sparsph did not write.
+    #[error(
+        "the output folder {} holds files sparsph did not write ({}); choose another `--out` \
+         or pass `--force` to write beside them",
+        path.display(),
+        files.join(", ")
+    )]
+    ForeignFiles {
+        /// The output folder.
+        path: PathBuf,
+        /// Some of the files, by name.
+        files: Vec<String>,
+    },
+
     /// A particle's cell lies outside the range the Morton key can hold.
     #[error(
         "particle {id} at {axis} = {coordinate} m lies in cell {cell}, outside the Morton range \

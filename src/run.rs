@@ -1,14 +1,15 @@
 //! Consumes a validated scene and an output folder and produces a whole run:
 //! the simulation advanced frame by frame, each frame written as a `.vtu`
-//! and listed in the folder's `.pvd`.
+//! and listed in the folder's `.pvd`, with checkpoints to resume from.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::error::{Error, Result};
 use crate::hash::stats::Stats;
+use crate::io::checkpoint;
 use crate::io::series::Series;
-use crate::io::vtk::{Frame, write_vtu};
+use crate::io::vtk::{Frame, read_vtu, write_vtu};
 use crate::io::write_atomic;
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
@@ -34,6 +35,8 @@ pub struct RunSummary {
     pub particle_steps: u64,
     /// The `.pvd` file written.
     pub pvd: PathBuf,
+    /// Checkpoints passed over when resuming, with the reason.
+    pub skipped_checkpoints: Vec<String>,
 }
 
 impl RunSummary {
@@ -44,7 +47,7 @@ impl RunSummary {
 }
 
 /// What a run writes besides its frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct RunOptions {
     /// Count the hash's lookups and write `NAME_hash.csv` (one row of
     /// [`Stats`] per frame) and the headline figures into each frame's
@@ -62,34 +65,175 @@ pub fn frame_file_name(name: &str, frame: u32) -> String {
     format!("{name}_{frame:04}.vtu")
 }
 
+/// How a run is driven: its output options (recorded in checkpoints) and
+/// the checkpoint cadence.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunSettings {
+    /// What is written besides the frames.
+    pub options: RunOptions,
+    /// A checkpoint after every this many frames (frame 0 included); 0 for
+    /// none. The two newest are kept.
+    pub checkpoint_every: u32,
+    /// Write into a folder that holds files sparsph did not write.
+    pub force: bool,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            options: RunOptions::default(),
+            checkpoint_every: DEFAULT_CHECKPOINT_EVERY,
+            force: false,
+        }
+    }
+}
+
+/// Frames between checkpoints unless told otherwise.
+pub const DEFAULT_CHECKPOINT_EVERY: u32 = 10;
+
 /// Runs `scene` and writes its frames into `out`, calling `on_frame(frame,
-/// sim)` after each frame is written. The folder is created when missing.
+/// sim)` after each frame is written. The folder is created when missing;
+/// one that holds files sparsph did not write is refused
+/// ([`Error::ForeignFiles`]) unless `settings.force`.
 ///
 /// A state that turns non-finite stops the run with [`Error::BlowUp`]
-/// before the bad frame is written, so every frame on disk is good.
+/// before the bad frame is written, so every frame on disk is good, and
+/// the last checkpoint stays.
 pub fn run(
     scene: &Scene,
     out: &Path,
-    options: RunOptions,
-    mut on_frame: impl FnMut(u32, &Simulation),
+    settings: &RunSettings,
+    on_frame: impl FnMut(u32, &Simulation),
 ) -> Result<RunSummary> {
     let started = Instant::now();
     std::fs::create_dir_all(out).map_err(|error| Error::OutputFolder {
         path: out.to_path_buf(),
         error,
     })?;
-    let mut sim = Simulation::new(scene);
-    let mut hash_csv = options
-        .hash_stats
-        .then(|| format!("frame,time,{}\n", Stats::CSV_HEADER));
-    if options.hash_stats {
+    prepare_folder(out, &scene.name, settings.force)?;
+    let sim = Simulation::new(scene);
+    let output = Output {
+        series: Series::new(out, &format!("{}.pvd", scene.name)),
+        hash_csv: settings
+            .options
+            .hash_stats
+            .then(|| format!("frame,time,{}\n", Stats::CSV_HEADER)),
+    };
+    drive(
+        scene,
+        out,
+        settings,
+        sim,
+        0,
+        output,
+        started,
+        Vec::new(),
+        on_frame,
+    )
+}
+
+/// Continues the run whose output folder is `out` from its newest valid
+/// checkpoint, with the settings the checkpoint recorded (the scene as
+/// resolved, frames, cadence, output options), and writes the remaining
+/// frames. When `scene` is given the checkpoint must belong to it. Invalid
+/// checkpoints are passed over for older ones and listed in
+/// [`RunSummary::skipped_checkpoints`]; with none valid the error names
+/// the newest.
+pub fn resume(
+    out: &Path,
+    scene: Option<&Scene>,
+    on_frame: impl FnMut(u32, &Simulation),
+) -> Result<RunSummary> {
+    let started = Instant::now();
+    let candidates = checkpoint::list_any(out)?;
+    let mut skipped = Vec::new();
+    let mut chosen = None;
+    for (_, path) in &candidates {
+        match checkpoint::read(path) {
+            Ok(c) => match scene {
+                Some(s) if *s != c.header.scene => skipped.push(Error::Checkpoint {
+                    path: path.clone(),
+                    message: format!(
+                        "belongs to scene `{}` from {}, not to the scene `{}` from {} given",
+                        c.header.scene.name, c.header.scene.origin, s.name, s.origin
+                    ),
+                }),
+                _ => {
+                    chosen = Some(c);
+                    break;
+                }
+            },
+            Err(e) => skipped.push(e),
+        }
+    }
+    let Some(c) = chosen else {
+        return Err(skipped
+            .into_iter()
+            .next()
+            .unwrap_or_else(|| Error::Checkpoint {
+                path: out.to_path_buf(),
+                message: "no checkpoint to resume from in this folder (`NAME_checkpoint_FFFF.bin`)"
+                    .into(),
+            }));
+    };
+    let header = c.header;
+    let scene = &header.scene;
+    let settings = RunSettings {
+        options: header.options,
+        checkpoint_every: header.checkpoint_every,
+        force: true,
+    };
+    let mut sim = Simulation::restore(scene, c.state);
+    if settings.options.hash_stats {
         sim.count_lookups(true);
     }
+    let frame = header.frame;
+    let series = restored_series(out, scene, frame)?;
+    let hash_csv = if settings.options.hash_stats {
+        Some(restored_hash_csv(out, &scene.name, frame))
+    } else {
+        None
+    };
+    remove_temporaries(out)?;
+    let output = Output { series, hash_csv };
+    let skipped = skipped.iter().map(|e| e.to_string()).collect();
+    drive(
+        scene,
+        out,
+        &settings,
+        sim,
+        frame + 1,
+        output,
+        started,
+        skipped,
+        on_frame,
+    )
+}
+
+/// What a run appends to as it goes.
+struct Output {
+    series: Series,
+    hash_csv: Option<String>,
+}
+
+/// Writes frames `first..scene.frames` of `sim` (which is at frame
+/// `first`, or at frame `first - 1` when resuming).
+#[allow(clippy::too_many_arguments)]
+fn drive(
+    scene: &Scene,
+    out: &Path,
+    settings: &RunSettings,
+    mut sim: Simulation,
+    first: u32,
+    mut output: Output,
+    started: Instant,
+    skipped_checkpoints: Vec<String>,
+    mut on_frame: impl FnMut(u32, &Simulation),
+) -> Result<RunSummary> {
     let initial_particles = sim.particles().len();
-    let mut series = Series::new(out, &format!("{}.pvd", scene.name));
     let mut stepping = Duration::ZERO;
     let mut particle_steps = 0u64;
-    for frame in 0..scene.frames {
+    for frame in first..scene.frames {
         if frame > 0 {
             let t = Instant::now();
             particle_steps += advance_to_frame(&mut sim, scene, frame);
@@ -97,13 +241,23 @@ pub fn run(
             stepping += t.elapsed();
         }
         sim.check_finite()?;
-        let stats = hash_csv.as_ref().map(|_| sim.hash_stats());
-        write_frame(&sim, out, &scene.name, frame, stats.as_ref(), &mut series)?;
-        if let (Some(csv), Some(stats)) = (hash_csv.as_mut(), &stats) {
+        let stats = output.hash_csv.as_ref().map(|_| sim.hash_stats());
+        write_frame(
+            &sim,
+            out,
+            &scene.name,
+            frame,
+            stats.as_ref(),
+            &mut output.series,
+        )?;
+        if let (Some(csv), Some(stats)) = (output.hash_csv.as_mut(), &stats) {
             csv.push_str(&format!("{frame},{:.9},{}\n", sim.time(), stats.csv_row()));
             write_atomic(&out.join(hash_stats_file_name(&scene.name)), |w| {
                 w.write_all(csv.as_bytes())
             })?;
+        }
+        if settings.checkpoint_every > 0 && frame % settings.checkpoint_every == 0 {
+            write_checkpoint(scene, out, settings, frame, &sim)?;
         }
         on_frame(frame, &sim);
     }
@@ -116,12 +270,140 @@ pub fn run(
         wall: started.elapsed(),
         stepping,
         particle_steps,
-        pvd: out.join(format!("{}.pvd", scene.name)),
+        pvd: output.series.path(),
+        skipped_checkpoints,
     })
 }
 
+/// Writes the checkpoint after `frame` and removes all but the newest two.
+fn write_checkpoint(
+    scene: &Scene,
+    out: &Path,
+    settings: &RunSettings,
+    frame: u32,
+    sim: &Simulation,
+) -> Result<()> {
+    let path = out.join(checkpoint::file_name(&scene.name, frame));
+    checkpoint::write(
+        &path,
+        scene,
+        settings.options,
+        settings.checkpoint_every,
+        frame,
+        &sim.state(),
+    )?;
+    for (_, old) in checkpoint::list(out, &scene.name)?.into_iter().skip(2) {
+        std::fs::remove_file(&old).map_err(|e| Error::io(&old, e))?;
+    }
+    Ok(())
+}
+
+/// The `.pvd` of frames `0..=frame` of a run being resumed: the entries of
+/// the existing collection up to that frame, or, when it is missing or
+/// disagrees, one entry per frame file read back.
+fn restored_series(out: &Path, scene: &Scene, frame: u32) -> Result<Series> {
+    let pvd = format!("{}.pvd", scene.name);
+    let names: Vec<String> = (0..=frame)
+        .map(|f| frame_file_name(&scene.name, f))
+        .collect();
+    if let Ok(existing) = Series::read(&out.join(&pvd)) {
+        let kept: Vec<(f64, String)> = existing
+            .entries()
+            .iter()
+            .filter(|(_, file)| names.contains(file))
+            .cloned()
+            .collect();
+        if kept.iter().map(|(_, f)| f).eq(names.iter()) {
+            return Ok(Series::with_entries(out, &pvd, kept));
+        }
+    }
+    let mut entries = Vec::new();
+    for name in names {
+        let frame = read_vtu(&out.join(&name))?;
+        entries.push((frame.time, name));
+    }
+    Ok(Series::with_entries(out, &pvd, entries))
+}
+
+/// The hash statistics CSV of frames `0..=frame`, from the existing file.
+fn restored_hash_csv(out: &Path, name: &str, frame: u32) -> String {
+    let mut csv = format!("frame,time,{}\n", Stats::CSV_HEADER);
+    if let Ok(text) = std::fs::read_to_string(out.join(hash_stats_file_name(name))) {
+        for line in text.lines().skip(1) {
+            let f = line.split(',').next().and_then(|f| f.parse::<u32>().ok());
+            if f.is_some_and(|f| f <= frame) {
+                csv.push_str(line);
+                csv.push('\n');
+            }
+        }
+    }
+    csv
+}
+
+/// True for the files a run of scene `name` writes.
+fn written_by_sparsph(file: &str, name: &str) -> bool {
+    let file = file
+        .strip_prefix('.')
+        .and_then(|f| f.strip_suffix(".tmp"))
+        .unwrap_or(file);
+    let digits = |s: &str, suffix: &str| {
+        s.strip_suffix(suffix)
+            .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+    };
+    let Some(rest) = file.strip_prefix(name) else {
+        return false;
+    };
+    rest == ".pvd"
+        || rest == "_hash.csv"
+        || rest.strip_prefix('_').is_some_and(|r| digits(r, ".vtu"))
+        || rest
+            .strip_prefix("_checkpoint_")
+            .is_some_and(|r| digits(r, ".bin"))
+}
+
+/// Checks that `out` holds only files a run of `name` writes (unless
+/// `force`), then removes the checkpoints and temporary files of an
+/// earlier run there, so a later `--resume` cannot pick up a stale one.
+fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
+    let mut foreign = Vec::new();
+    for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
+        let entry = entry.map_err(|e| Error::io(out, e))?;
+        let file = entry.file_name().to_string_lossy().into_owned();
+        if !written_by_sparsph(&file, name) {
+            foreign.push(file);
+        }
+    }
+    if !foreign.is_empty() && !force {
+        foreign.sort();
+        foreign.truncate(5);
+        return Err(Error::ForeignFiles {
+            path: out.to_path_buf(),
+            files: foreign,
+        });
+    }
+    for (_, old) in checkpoint::list(out, name)? {
+        std::fs::remove_file(&old).map_err(|e| Error::io(&old, e))?;
+    }
+    remove_temporaries(out)
+}
+
+/// Removes the temporary files (`.NAME.tmp`) that an interrupted write
+/// left; they never replaced a complete file.
+fn remove_temporaries(out: &Path) -> Result<()> {
+    for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
+        let entry = entry.map_err(|e| Error::io(out, e))?;
+        let file = entry.file_name().to_string_lossy().into_owned();
+        if file.starts_with('.') && file.ends_with(".tmp") && entry.path().is_file() {
+            std::fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
+        }
+    }
+    Ok(())
+}
+
 /// Steps `sim` until it reaches frame `frame` of the scene's cadence;
-/// returns the particle-steps taken.
+/// returns the particle-steps taken. Stops early, after the step that made
+/// a velocity non-finite (a cheap check each step), so a blow-up is
+/// reported at once rather than at the frame.
 pub fn advance_to_frame(sim: &mut Simulation, scene: &Scene, frame: u32) -> u64 {
     let mut particle_steps = 0;
     match scene.cadence {
@@ -130,6 +412,9 @@ pub fn advance_to_frame(sim: &mut Simulation, scene: &Scene, frame: u32) -> u64 
             while sim.steps() < target {
                 particle_steps += sim.particles().len() as u64;
                 sim.step();
+                if !sim.max_speed().is_finite() {
+                    break;
+                }
             }
         }
         Cadence::Interval(interval) => {
@@ -137,6 +422,9 @@ pub fn advance_to_frame(sim: &mut Simulation, scene: &Scene, frame: u32) -> u64 
             while sim.time() < target {
                 particle_steps += sim.particles().len() as u64;
                 sim.step_until(target);
+                if !sim.max_speed().is_finite() {
+                    break;
+                }
             }
         }
     }

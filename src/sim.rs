@@ -57,6 +57,30 @@ impl Physics {
     }
 }
 
+/// The complete state of a simulation between two steps, everything a
+/// checkpoint needs to continue exactly: the particles in their current
+/// order and the clock. The hash, the lists and the densities are derived
+/// from the positions and recomputed on restore, bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimState {
+    /// The particles, in their current (cell) order.
+    pub particles: Particles,
+    /// Particle mass (kg).
+    pub mass: f32,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Time and step count at the last step that ended on a limit.
+    pub base_time: f64,
+    /// See `base_time`.
+    pub base_steps: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// The length of the last step (s).
+    pub last_dt: f64,
+    /// Particles removed through open sides so far.
+    pub removed: u64,
+}
+
 /// A running simulation of one scene.
 #[derive(Clone, Debug)]
 pub struct Simulation {
@@ -106,6 +130,52 @@ impl Simulation {
     pub fn new(scene: &Scene) -> Self {
         let initial = scene.initial_state();
         let particles = Particles::with_velocities(initial.velocities, initial.positions);
+        let mut sim = Self::assemble(scene, particles);
+        let mass = match (scene.mass, &sim.physics) {
+            (Some(m), _) => m as f32,
+            (None, Physics::Course(_)) => sim.normalised_mass(),
+            (None, Physics::Wcsph(f)) => {
+                (scene.rest_density / f.kernel.lattice_sum(scene.spacing)) as f32
+            }
+        };
+        sim.physics.set_mass(mass);
+        sim.density_current = false;
+        sim.refresh_density();
+        sim
+    }
+
+    /// The simulation of `scene` continued from `state` (taken by
+    /// [`Simulation::state`], possibly in another process): the next steps
+    /// are bit for bit those the original would have taken.
+    pub fn restore(scene: &Scene, state: SimState) -> Self {
+        let mut sim = Self::assemble(scene, state.particles);
+        sim.physics.set_mass(state.mass);
+        sim.time = state.time;
+        sim.base_time = state.base_time;
+        sim.base_steps = state.base_steps;
+        sim.steps = state.steps;
+        sim.last_dt = state.last_dt;
+        sim.removed = state.removed;
+        sim.refresh_density();
+        sim
+    }
+
+    /// The state to continue from (see [`Simulation::restore`]).
+    pub fn state(&self) -> SimState {
+        SimState {
+            particles: self.particles.clone(),
+            mass: self.physics.mass(),
+            time: self.time,
+            base_time: self.base_time,
+            base_steps: self.base_steps,
+            steps: self.steps,
+            last_dt: self.last_dt,
+            removed: self.removed,
+        }
+    }
+
+    /// A simulation of `scene` holding `particles`, with unit mass, at time 0.
+    fn assemble(scene: &Scene, particles: Particles) -> Self {
         let physics = match scene.model {
             Model::Course => Physics::Course(CourseForce {
                 kernel: CourseKernel::new(scene.support_radius as f32),
@@ -125,7 +195,7 @@ impl Simulation {
                 walls: scene.domain.reflecting_planes(),
             }),
         };
-        let mut sim = Simulation {
+        Simulation {
             particles,
             hash: SpatialHash::new(scene.cell_geometry(), scene.hash),
             neighbors: NeighborLists::default(),
@@ -150,18 +220,7 @@ impl Simulation {
             pressure_terms: Vec::new(),
             counting: false,
             lookups: None,
-        };
-        let mass = match (scene.mass, &sim.physics) {
-            (Some(m), _) => m as f32,
-            (None, Physics::Course(_)) => sim.normalised_mass(),
-            (None, Physics::Wcsph(f)) => {
-                (scene.rest_density / f.kernel.lattice_sum(scene.spacing)) as f32
-            }
-        };
-        sim.physics.set_mass(mass);
-        sim.density_current = false;
-        sim.refresh_density();
-        sim
+        }
     }
 
     fn normalised_mass(&mut self) -> f32 {

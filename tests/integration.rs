@@ -4,10 +4,12 @@
 mod integration {
     mod bench;
     mod cli;
+    mod fuzz;
     mod hash_stats;
     mod neighbors;
     mod output;
     mod physics;
     mod sparse;
+    mod survive;
     mod validation;
 }

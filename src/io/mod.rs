@@ -2,6 +2,7 @@
 //! replaced atomically. Hosts the VTK frame writer ([`vtk`]) and the ParaView series
 //! ([`series`]).
 
+pub mod checkpoint;
 pub mod series;
 pub mod vtk;
 

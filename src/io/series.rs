@@ -26,6 +26,16 @@ impl Series {
         }
     }
 
+    /// A collection that already lists `entries` (time, file name); nothing
+    /// is written until the next [`push`](Series::push).
+    pub fn with_entries(dir: &Path, pvd_name: &str, entries: Vec<(f64, String)>) -> Self {
+        Series {
+            dir: dir.to_path_buf(),
+            pvd_name: pvd_name.to_string(),
+            entries,
+        }
+    }
+
     /// The path of the `.pvd` file.
     pub fn path(&self) -> PathBuf {
         self.dir.join(&self.pvd_name)

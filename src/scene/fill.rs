@@ -88,7 +88,22 @@ fn walk(
     Ok(())
 }
 
-/// Checks the bodies: the estimated particle count fits, bodies do not
+/// Bytes a particle costs in a running simulation: its state, its share of
+/// the hash and of the neighbour lists (measured 231-316 bytes by `sparsph
+/// bench step` on the shipped scenes), rounded up.
+pub const BYTES_PER_PARTICLE: f64 = 350.0;
+
+/// The memory the system can still give (bytes), where it tells
+/// (`MemAvailable` of Linux's `/proc/meminfo`).
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Checks the bodies: the estimated particle count fits (under the id
+/// limit and in the available memory, before anything is allocated), bodies do not
 /// overlap, and each produces at least one particle.
 pub fn check(scene: &Scene) -> Result<(), FillError> {
     let estimate: f64 = scene
@@ -105,6 +120,22 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
                  `spacing`",
                 scene.spacing,
                 estimate * 100.0 / (1u64 << 30) as f64
+            ),
+        });
+    }
+    let needed = estimate * BYTES_PER_PARTICLE;
+    if let Some(available) = available_memory()
+        && needed > available as f64
+    {
+        return Err(FillError {
+            body: 0,
+            message: format!(
+                "the bodies would hold about {estimate:.3e} particles at spacing {} m, which \
+                 need about {:.1} GiB ({BYTES_PER_PARTICLE:.0} bytes each), but only {:.1} GiB \
+                 of memory is available; use a larger `h` or `spacing`",
+                scene.spacing,
+                needed / (1u64 << 30) as f64,
+                available as f64 / (1u64 << 30) as f64
             ),
         });
     }

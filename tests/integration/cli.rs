@@ -150,7 +150,12 @@ fn good_scene_file_runs_and_writes_its_frames() {
     assert!(output.status.success(), "{}", text(&output.stderr));
     assert_eq!(
         entries(&dir.path().join("out")),
-        ["good.pvd", "good_0000.vtu", "good_0001.vtu"],
+        [
+            "good.pvd",
+            "good_0000.vtu",
+            "good_0001.vtu",
+            "good_checkpoint_0000.bin"
+        ],
         "the refusals below start from a scene that runs"
     );
 }
@@ -181,7 +186,8 @@ fn short_dam_break_run_writes_three_frames_a_series_and_one_summary_line() {
             "dam_break.pvd",
             "dam_break_0000.vtu",
             "dam_break_0001.vtu",
-            "dam_break_0002.vtu"
+            "dam_break_0002.vtu",
+            "dam_break_checkpoint_0000.bin"
         ]
     );
     let pvd = std::fs::read_to_string(out.join("dam_break.pvd")).unwrap();

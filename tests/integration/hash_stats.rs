@@ -7,7 +7,7 @@ use std::path::Path;
 
 use sparsph::hash::stats::Stats;
 use sparsph::io::vtk::read_vtu;
-use sparsph::run::{RunOptions, frame_file_name, hash_stats_file_name, run};
+use sparsph::run::{RunOptions, RunSettings, frame_file_name, hash_stats_file_name, run};
 use sparsph::{Scene, Simulation};
 
 #[test]
@@ -18,13 +18,11 @@ fn hash_stats_run_writes_one_csv_row_per_frame_and_the_figures_into_each_frame()
     )
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
-    run(
-        &scene,
-        dir.path(),
-        RunOptions { hash_stats: true },
-        |_, _| {},
-    )
-    .unwrap();
+    let settings = RunSettings {
+        options: RunOptions { hash_stats: true },
+        ..RunSettings::default()
+    };
+    run(&scene, dir.path(), &settings, |_, _| {}).unwrap();
     let csv = std::fs::read_to_string(dir.path().join(hash_stats_file_name("dam_break"))).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 1 + 3, "{csv}");

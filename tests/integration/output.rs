@@ -6,7 +6,7 @@ use std::path::Path;
 
 use sparsph::io::series::Series;
 use sparsph::io::vtk::read_vtu;
-use sparsph::run::{RunOptions, frame_file_name, run};
+use sparsph::run::{RunSettings, frame_file_name, run};
 use sparsph::{Scene, Simulation};
 
 fn short_dam_break() -> Scene {
@@ -22,7 +22,7 @@ fn run_with_threads(scene: &Scene, out: &Path, threads: usize) {
         .num_threads(threads)
         .build()
         .unwrap()
-        .install(|| run(scene, out, RunOptions::default(), |_, _| {}))
+        .install(|| run(scene, out, &RunSettings::default(), |_, _| {}))
         .unwrap();
 }
 
@@ -34,7 +34,7 @@ fn pvd_lists_every_frame_with_its_time_and_each_frame_reads_back() {
     let summary = run(
         &scene,
         dir.path(),
-        RunOptions::default(),
+        &RunSettings::default(),
         |frame, sim: &Simulation| {
             if frame == scene.frames - 1 {
                 last = Some(sim.particles().clone());

@@ -1,0 +1,385 @@
+//! Consumes a simulation's complete state with the run's settings and
+//! produces a checkpoint file (`NAME_checkpoint_FFFF.bin`), written
+//! atomically; reads such a file back, refusing any that is truncated,
+//! corrupt, of another format version or of another scene.
+//!
+//! Layout (all little-endian):
+//! - 8 bytes magic `SPHCKPT\0`, `u32` format version ([`VERSION`]);
+//! - `u64` header length, then the header as JSON ([`Header`]: the scene as
+//!   resolved, the run's settings, the frame, the particle count and the
+//!   clock);
+//! - the particle arrays in their current order: positions (`3 n` `f64`),
+//!   velocities, half-step velocities, accelerations (`3 n` `f32` each),
+//!   densities (`n` `f32`), ids (`n` `u32`);
+//! - `u32` CRC-32 of every byte before it.
+
+use std::path::{Path, PathBuf};
+
+use glam::{DVec3, Vec3};
+
+use crate::error::{Error, Result};
+use crate::io::write_atomic;
+use crate::particles::Particles;
+use crate::run::RunOptions;
+use crate::scene::Scene;
+use crate::sim::SimState;
+
+/// The first bytes of every checkpoint.
+pub const MAGIC: &[u8; 8] = b"SPHCKPT\0";
+/// The format version this build writes and reads.
+pub const VERSION: u32 = 1;
+
+/// What a checkpoint records besides the particle arrays.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Header {
+    /// The scene as resolved (overrides applied).
+    pub scene: Scene,
+    /// The run's output settings.
+    pub options: RunOptions,
+    /// Frames between checkpoints.
+    pub checkpoint_every: u32,
+    /// The last frame written before this checkpoint; the run continues
+    /// with the next.
+    pub frame: u32,
+    /// Particles in the arrays.
+    pub particles: u64,
+    /// Particle mass (kg).
+    pub mass: f32,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Clock of the fixed step (see [`SimState`]).
+    pub base_time: f64,
+    /// See `base_time`.
+    pub base_steps: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// The length of the last step (s).
+    pub last_dt: f64,
+    /// Particles removed through open sides so far.
+    pub removed: u64,
+}
+
+/// A checkpoint read back: the header and the state to restore.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// The recorded settings.
+    pub header: Header,
+    /// The simulation's state.
+    pub state: SimState,
+}
+
+/// The file name of the checkpoint after frame `frame` of a scene called
+/// `name`.
+pub fn file_name(name: &str, frame: u32) -> String {
+    format!("{name}_checkpoint_{frame:04}.bin")
+}
+
+/// Writes the checkpoint of `state` after frame `frame` into `path`,
+/// atomically: a crash leaves the old file or the new one, never a torn one.
+pub fn write(
+    path: &Path,
+    scene: &Scene,
+    options: RunOptions,
+    checkpoint_every: u32,
+    frame: u32,
+    state: &SimState,
+) -> Result<()> {
+    let p = &state.particles;
+    let header = Header {
+        scene: scene.clone(),
+        options,
+        checkpoint_every,
+        frame,
+        particles: p.len() as u64,
+        mass: state.mass,
+        time: state.time,
+        base_time: state.base_time,
+        base_steps: state.base_steps,
+        steps: state.steps,
+        last_dt: state.last_dt,
+        removed: state.removed,
+    };
+    let json = serde_json::to_vec(&header).map_err(|e| Error::Checkpoint {
+        path: path.to_path_buf(),
+        message: format!("cannot encode the header: {e}"),
+    })?;
+    let n = p.len();
+    let mut bytes = Vec::with_capacity(64 + json.len() + n * (24 + 4 * 12 + 8));
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&VERSION.to_le_bytes());
+    bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&json);
+    for x in &p.position {
+        for c in x.to_array() {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for field in [&p.velocity, &p.half_velocity, &p.acceleration] {
+        for v in field {
+            for c in v.to_array() {
+                bytes.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+    }
+    for d in &p.density {
+        bytes.extend_from_slice(&d.to_le_bytes());
+    }
+    for id in &p.id {
+        bytes.extend_from_slice(&id.to_le_bytes());
+    }
+    let crc = crc32fast::hash(&bytes);
+    bytes.extend_from_slice(&crc.to_le_bytes());
+    write_atomic(path, |w| w.write_all(&bytes))
+}
+
+/// A reader over the checkpoint's bytes that fails, naming what was
+/// missing, instead of reading past the end.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize, what: &str) -> std::result::Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let Some(end) = end else {
+            return Err(format!(
+                "truncated: {what} needs {n} bytes at offset {}, the file has {}",
+                self.at,
+                self.bytes.len()
+            ));
+        };
+        let s = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+
+    fn u32(&mut self, what: &str) -> std::result::Result<u32, String> {
+        Ok(u32::from_le_bytes(
+            self.take(4, what)?.try_into().expect("4 bytes"),
+        ))
+    }
+
+    fn u64(&mut self, what: &str) -> std::result::Result<u64, String> {
+        Ok(u64::from_le_bytes(
+            self.take(8, what)?.try_into().expect("8 bytes"),
+        ))
+    }
+
+    fn f32s(&mut self, n: usize, what: &str) -> std::result::Result<Vec<f32>, String> {
+        let b = self.take(n.checked_mul(4).ok_or("size overflow")?, what)?;
+        Ok(b.chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+            .collect())
+    }
+
+    fn vec3s(&mut self, n: usize, what: &str) -> std::result::Result<Vec<Vec3>, String> {
+        let v = self.f32s(n.checked_mul(3).ok_or("size overflow")?, what)?;
+        Ok(v.chunks_exact(3).map(Vec3::from_slice).collect())
+    }
+}
+
+/// Reads the checkpoint at `path`. Fails with [`Error::Checkpoint`] naming
+/// the file when it is not a checkpoint, is truncated or corrupt (its
+/// checksum does not match), or has another format version.
+pub fn read(path: &Path) -> Result<Checkpoint> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    decode(&bytes).map_err(|message| Error::Checkpoint {
+        path: path.to_path_buf(),
+        message,
+    })
+}
+
+/// Decodes a checkpoint's bytes (see the module's layout).
+pub fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, String> {
+    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+        return Err("not a sparsph checkpoint (wrong magic bytes)".into());
+    }
+    if bytes.len() < MAGIC.len() + 8 {
+        return Err("truncated: no room for the version and checksum".into());
+    }
+    let (body, crc) = bytes.split_at(bytes.len() - 4);
+    let mut r = Reader {
+        bytes: body,
+        at: MAGIC.len(),
+    };
+    let version = r.u32("the version")?;
+    if version != VERSION {
+        return Err(format!(
+            "format version {version}, but this build of sparsph reads version {VERSION}"
+        ));
+    }
+    let stored = u32::from_le_bytes(crc.try_into().expect("4 bytes"));
+    if crc32fast::hash(body) != stored {
+        return Err("corrupt or truncated: the checksum does not match its contents".into());
+    }
+    let header_len = usize::try_from(r.u64("the header length")?).map_err(|_| "header too long")?;
+    let header: Header = serde_json::from_slice(r.take(header_len, "the header")?)
+        .map_err(|e| format!("unreadable header: {e}"))?;
+    let n = usize::try_from(header.particles).map_err(|_| "too many particles")?;
+    let positions = {
+        let b = r.take(n.checked_mul(24).ok_or("size overflow")?, "the positions")?;
+        b.chunks_exact(24)
+            .map(|c| {
+                let f =
+                    |k: usize| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().expect("8 bytes"));
+                DVec3::new(f(0), f(1), f(2))
+            })
+            .collect()
+    };
+    let velocity = r.vec3s(n, "the velocities")?;
+    let half_velocity = r.vec3s(n, "the half-step velocities")?;
+    let acceleration = r.vec3s(n, "the accelerations")?;
+    let density = r.f32s(n, "the densities")?;
+    let id: Vec<u32> = r
+        .take(n.checked_mul(4).ok_or("size overflow")?, "the ids")?
+        .chunks_exact(4)
+        .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
+        .collect();
+    if r.at != body.len() {
+        return Err(format!(
+            "{} bytes after the particle arrays",
+            body.len() - r.at
+        ));
+    }
+    let particles = Particles {
+        position: positions,
+        velocity,
+        half_velocity,
+        acceleration,
+        density,
+        id,
+    };
+    let state = SimState {
+        particles,
+        mass: header.mass,
+        time: header.time,
+        base_time: header.base_time,
+        base_steps: header.base_steps,
+        steps: header.steps,
+        last_dt: header.last_dt,
+        removed: header.removed,
+    };
+    Ok(Checkpoint { header, state })
+}
+
+/// The checkpoints of scene `name` in `dir`, newest (highest frame) first.
+pub fn list(dir: &Path, name: &str) -> Result<Vec<(u32, PathBuf)>> {
+    let prefix = format!("{name}_checkpoint_");
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let frame = file
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix(".bin"))
+            .and_then(|digits| digits.parse::<u32>().ok());
+        if let Some(frame) = frame {
+            found.push((frame, entry.path()));
+        }
+    }
+    found.sort_by_key(|f| std::cmp::Reverse(f.0));
+    Ok(found)
+}
+
+/// The checkpoints of any scene in `dir` (by file name), newest first.
+pub fn list_any(dir: &Path) -> Result<Vec<(u32, PathBuf)>> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let frame = file
+            .strip_suffix(".bin")
+            .and_then(|stem| stem.rsplit_once("_checkpoint_"))
+            .and_then(|(_, digits)| digits.parse::<u32>().ok());
+        if let Some(frame) = frame {
+            found.push((frame, entry.path()));
+        }
+    }
+    found.sort_by(|a, b| b.0.cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
+    Ok(found)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::Simulation;
+
+    fn saved() -> (tempfile::TempDir, PathBuf, Scene, SimState) {
+        let scene = Scene::built_in("drop", &["frames=2".into()]).unwrap();
+        let mut sim = Simulation::new(&scene);
+        for _ in 0..3 {
+            sim.step();
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(file_name("drop", 1));
+        let state = sim.state();
+        write(&path, &scene, RunOptions::default(), 10, 1, &state).unwrap();
+        (dir, path, scene, state)
+    }
+
+    #[test]
+    fn a_checkpoint_reads_back_as_written() {
+        let (_dir, path, scene, state) = saved();
+        let c = read(&path).unwrap();
+        assert_eq!(c.state, state);
+        assert_eq!(c.header.scene, scene);
+        assert_eq!(c.header.frame, 1);
+    }
+
+    #[test]
+    fn a_flipped_byte_or_a_cut_file_is_refused_naming_it() {
+        let (_dir, path, _, _) = saved();
+        let bytes = std::fs::read(&path).unwrap();
+        let mut flipped = bytes.clone();
+        let k = flipped.len() / 2;
+        flipped[k] ^= 0x40;
+        std::fs::write(&path, &flipped).unwrap();
+        let e = read(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("checksum") && e.contains("drop_checkpoint_0001.bin"),
+            "{e}"
+        );
+        std::fs::write(&path, &bytes[..bytes.len() / 3]).unwrap();
+        let e = read(&path).unwrap_err().to_string();
+        assert!(e.contains("checksum") || e.contains("truncated"), "{e}");
+        std::fs::write(&path, b"SPHC").unwrap();
+        assert!(read(&path).unwrap_err().to_string().contains("magic"));
+    }
+
+    #[test]
+    fn every_damaged_copy_of_a_checkpoint_is_refused_without_a_panic() {
+        use proptest::prelude::*;
+        let (_dir, path, _, state) = saved();
+        let bytes = std::fs::read(&path).unwrap();
+        let mut runner = proptest::test_runner::TestRunner::new(proptest::test_runner::Config {
+            cases: 2000,
+            failure_persistence: None,
+            ..Default::default()
+        });
+        let damage = (0..bytes.len(), any::<u8>(), 0..bytes.len(), any::<bool>());
+        runner
+            .run(&damage, |(at, byte, cut, truncate)| {
+                let mut b = bytes.clone();
+                if truncate {
+                    b.truncate(cut);
+                } else {
+                    b[at] ^= byte.max(1);
+                }
+                prop_assert!(decode(&b).is_err());
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(decode(&bytes).unwrap().state, state);
+    }
+
+    #[test]
+    fn another_format_version_is_refused() {
+        let (_dir, path, _, _) = saved();
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes[8..12].copy_from_slice(&(VERSION + 1).to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let e = read(&path).unwrap_err().to_string();
+        assert!(e.contains("version 2"), "{e}");
+    }
+}
