@@ -281,11 +281,8 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         bar.set_position(frame as u64 + 1);
         bar.set_message(format!("t = {:.4} s", sim.time()));
     };
-    let (summary, out) = match &args.resume {
-        Some(dir) => (
-            pool.install(|| run::resume(dir, scene.as_ref(), progress)),
-            dir.clone(),
-        ),
+    let summary = match &args.resume {
+        Some(dir) => pool.install(|| run::resume(dir, scene.as_ref(), progress)),
         None => {
             let scene = scene.as_ref().expect("loaded above");
             let out = args
@@ -301,20 +298,11 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
                     .unwrap_or(run::DEFAULT_CHECKPOINT_EVERY),
                 force: args.force,
             };
-            (
-                pool.install(|| run::run(scene, &out, &settings, progress)),
-                out,
-            )
+            pool.install(|| run::run(scene, &out, &settings, progress))
         }
     };
     bar.finish_and_clear();
-    let summary = summary.map_err(|e| match e {
-        crate::Error::BlowUp { .. } => anyhow::Error::new(e).context(format!(
-            "the run stopped; the frames and the checkpoint in {} before it are complete",
-            out.display()
-        )),
-        e => e.into(),
-    })?;
+    let summary = summary?;
     for skipped in &summary.skipped_checkpoints {
         eprintln!("sparsph: passed over {skipped}");
     }

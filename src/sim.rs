@@ -415,8 +415,8 @@ impl Simulation {
         }
     }
 
-    /// Checks that every position, velocity and density is finite; names the
-    /// first particle that is not.
+    /// Checks that every position, velocity (and its square) and density is
+    /// finite; names the first particle that is not.
     pub fn check_finite(&self) -> Result<()> {
         let p = &self.particles;
         let fail = |i: usize, quantity: &'static str, value: String| Error::BlowUp {
@@ -429,7 +429,13 @@ impl Simulation {
         if let Some(i) = p.position.iter().position(|x| !x.is_finite()) {
             return Err(fail(i, "position", p.position[i].to_string()));
         }
-        if let Some(i) = p.velocity.iter().position(|v| !v.is_finite()) {
+        // A speed whose square overflows `f32` (above 1.8e19 m/s) is a
+        // blow-up too: it poisons every sum it enters.
+        if let Some(i) = p
+            .velocity
+            .iter()
+            .position(|v| !v.length_squared().is_finite())
+        {
             return Err(fail(i, "velocity", p.velocity[i].to_string()));
         }
         if let Some(i) = p.density.iter().position(|d| !d.is_finite()) {

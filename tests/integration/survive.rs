@@ -377,3 +377,36 @@ fn a_scene_too_large_for_memory_is_refused_before_allocating() {
     assert!(err.contains("GiB") && err.contains("available"), "{err}");
     assert!(!dir.path().join("dam_break_0000.vtu").exists());
 }
+
+/// A time step far too large for the speed of sound blows the `wcsph`
+/// dam break up within a few steps: the run stops at once with the step,
+/// the particle and the value, suggests `dt = "auto"`, and keeps frame 0
+/// and its checkpoint complete.
+#[test]
+fn a_blow_up_stops_the_run_naming_step_particle_and_value_and_keeps_the_last_good_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = sparsph(&[
+        "run",
+        "--set",
+        "model=wcsph",
+        "--set",
+        "dt=0.003",
+        "--frames",
+        "30",
+        "--steps-per-frame",
+        "10",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("blew up at step") && err.contains("particle"),
+        "{err}"
+    );
+    assert!(err.contains("dt = \"auto\""), "{err}");
+    let series = Series::read(&dir.path().join("dam_break.pvd")).unwrap();
+    assert_eq!(series.entries().len(), 1);
+    read_vtu(&dir.path().join(frame_file_name("dam_break", 0))).unwrap();
+    checkpoint::read(&dir.path().join(checkpoint::file_name("dam_break", 0))).unwrap();
+}
