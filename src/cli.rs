@@ -36,9 +36,10 @@ pub enum Command {
     Bench(BenchCommand),
     /// List the built-in scenes and the scene files in scenes/.
     Scenes {
-        /// Folder to look for scene files in.
-        #[arg(long, default_value = "scenes")]
-        dir: PathBuf,
+        /// Folder to look for scene files in (default: `scenes`, when it
+        /// exists).
+        #[arg(long)]
+        dir: Option<PathBuf>,
     },
 }
 
@@ -210,7 +211,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string(&report)?);
             Ok(())
         }
-        Command::Scenes { dir } => list_scenes(&dir),
+        Command::Scenes { dir } => list_scenes(dir.as_deref()),
     }
 }
 
@@ -331,19 +332,23 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn list_scenes(dir: &Path) -> anyhow::Result<()> {
-    for (name, text) in scene::BUILT_IN {
-        let s = Scene::parse(text, name, name, &[])?;
-        println!("{name:<14} {:<26} {}", "(built in)", s.description);
-    }
+fn list_scenes(given: Option<&Path>) -> anyhow::Result<()> {
+    let dir = given.unwrap_or(Path::new("scenes"));
     let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
         Ok(entries) => entries
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "toml"))
             .collect(),
+        Err(e) if given.is_some() => {
+            anyhow::bail!("cannot read the scene folder {}: {e}", dir.display())
+        }
         Err(_) => Vec::new(),
     };
     files.sort();
+    for (name, text) in scene::BUILT_IN {
+        let s = Scene::parse(text, name, name, &[])?;
+        println!("{name:<14} {:<26} {}", "(built in)", s.description);
+    }
     for path in files {
         match Scene::from_file(&path, &[]) {
             Ok(s) => println!("{:<14} {:<26} {}", s.name, path.display(), s.description),

@@ -451,3 +451,16 @@ fn unparsable_option_value_is_refused_with_the_sparsph_prefix() {
         },
     );
 }
+
+#[test]
+fn scenes_with_a_missing_folder_fails_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = sparsph(dir.path(), &["scenes", "--dir", "no/such/folder"]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(text(&output.stderr).contains("no/such/folder"));
+    assert!(output.stdout.is_empty(), "nothing listed before the error");
+    // Without --dir, a missing `scenes/` just lists the built-in scenes.
+    let output = sparsph(dir.path(), &["scenes"]);
+    assert!(output.status.success());
+    assert!(text(&output.stdout).contains("dam_break"));
+}
