@@ -57,14 +57,9 @@ impl Physics {
     }
 }
 
-/// The complete state of a simulation between two steps, everything a
-/// checkpoint needs to continue exactly: the particles in their current
-/// order and the clock. The hash, the lists and the densities are derived
-/// from the positions and recomputed on restore, bit for bit.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SimState {
-    /// The particles, in their current (cell) order.
-    pub particles: Particles,
+/// The scalars of a simulation's state: its mass and its clock.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Clock {
     /// Particle mass (kg).
     pub mass: f32,
     /// Simulated time (s).
@@ -79,6 +74,18 @@ pub struct SimState {
     pub last_dt: f64,
     /// Particles removed through open sides so far.
     pub removed: u64,
+}
+
+/// The complete state of a simulation between two steps, everything a
+/// checkpoint needs to continue exactly: the particles in their current
+/// order and the clock. The hash, the lists and the densities are derived
+/// from the positions and recomputed on restore, bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimState {
+    /// The particles, in their current (cell) order.
+    pub particles: Particles,
+    /// Mass and clock.
+    pub clock: Clock,
 }
 
 /// A running simulation of one scene.
@@ -149,13 +156,14 @@ impl Simulation {
     /// are bit for bit those the original would have taken.
     pub fn restore(scene: &Scene, state: SimState) -> Self {
         let mut sim = Self::assemble(scene, state.particles);
-        sim.physics.set_mass(state.mass);
-        sim.time = state.time;
-        sim.base_time = state.base_time;
-        sim.base_steps = state.base_steps;
-        sim.steps = state.steps;
-        sim.last_dt = state.last_dt;
-        sim.removed = state.removed;
+        let c = state.clock;
+        sim.physics.set_mass(c.mass);
+        sim.time = c.time;
+        sim.base_time = c.base_time;
+        sim.base_steps = c.base_steps;
+        sim.steps = c.steps;
+        sim.last_dt = c.last_dt;
+        sim.removed = c.removed;
         sim.refresh_density();
         sim
     }
@@ -164,13 +172,15 @@ impl Simulation {
     pub fn state(&self) -> SimState {
         SimState {
             particles: self.particles.clone(),
-            mass: self.physics.mass(),
-            time: self.time,
-            base_time: self.base_time,
-            base_steps: self.base_steps,
-            steps: self.steps,
-            last_dt: self.last_dt,
-            removed: self.removed,
+            clock: Clock {
+                mass: self.physics.mass(),
+                time: self.time,
+                base_time: self.base_time,
+                base_steps: self.base_steps,
+                steps: self.steps,
+                last_dt: self.last_dt,
+                removed: self.removed,
+            },
         }
     }
 

@@ -22,7 +22,7 @@ use crate::io::write_atomic;
 use crate::particles::Particles;
 use crate::run::RunOptions;
 use crate::scene::Scene;
-use crate::sim::SimState;
+use crate::sim::{Clock, SimState};
 
 /// The first bytes of every checkpoint.
 pub const MAGIC: &[u8; 8] = b"SPHCKPT\0";
@@ -43,20 +43,8 @@ pub struct Header {
     pub frame: u32,
     /// Particles in the arrays.
     pub particles: u64,
-    /// Particle mass (kg).
-    pub mass: f32,
-    /// Simulated time (s).
-    pub time: f64,
-    /// Clock of the fixed step (see [`SimState`]).
-    pub base_time: f64,
-    /// See `base_time`.
-    pub base_steps: u64,
-    /// Steps taken.
-    pub steps: u64,
-    /// The length of the last step (s).
-    pub last_dt: f64,
-    /// Particles removed through open sides so far.
-    pub removed: u64,
+    /// Mass and clock of the simulation.
+    pub clock: Clock,
 }
 
 /// A checkpoint read back: the header and the state to restore.
@@ -91,13 +79,7 @@ pub fn write(
         checkpoint_every,
         frame,
         particles: p.len() as u64,
-        mass: state.mass,
-        time: state.time,
-        base_time: state.base_time,
-        base_steps: state.base_steps,
-        steps: state.steps,
-        last_dt: state.last_dt,
-        removed: state.removed,
+        clock: state.clock,
     };
     let json = serde_json::to_vec(&header).map_err(|e| Error::Checkpoint {
         path: path.to_path_buf(),
@@ -252,13 +234,7 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, String> {
     };
     let state = SimState {
         particles,
-        mass: header.mass,
-        time: header.time,
-        base_time: header.base_time,
-        base_steps: header.base_steps,
-        steps: header.steps,
-        last_dt: header.last_dt,
-        removed: header.removed,
+        clock: header.clock,
     };
     Ok(Checkpoint { header, state })
 }
