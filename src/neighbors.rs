@@ -4,11 +4,11 @@
 
 use std::ops::Range;
 
-use glam::{DVec3, I64Vec3};
+use glam::{DVec3, I64Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::hash::stats::{LookupCounts, LookupRecorder, NoCount};
-use crate::hash::{CellSize, SpatialHash, morton};
+use crate::hash::{CellSize, SpatialHash, floor, morton};
 use crate::scene::Slip;
 
 /// Particles per parallel task. Tasks are contiguous runs of cell-sorted
@@ -73,22 +73,7 @@ impl StencilCache {
         recorder: &mut R,
     ) -> &[Range<u32>] {
         let geometry = &hash.geometry;
-        if self.key != Some(key) {
-            self.key = Some(key);
-            // Keys of particles are at least one cell inside the Morton
-            // range (`CellGeometry::key_of`), so every offset has a key.
-            for (range, offset) in self.around.iter_mut().zip(OFFSETS) {
-                let o = [offset.x as i8, offset.y as i8, offset.z as i8];
-                let neighbour = morton::offset_unchecked(key, o);
-                *range = if !R::COUNTS {
-                    hash.table().find(neighbour).unwrap_or(0..0)
-                } else {
-                    let (found, probes) = hash.table().find_counting(neighbour);
-                    recorder.record(found.is_some(), probes);
-                    found.unwrap_or(0..0)
-                };
-            }
-        }
+        self.around(hash, key, recorder);
         if geometry.cell_size == CellSize::H {
             &self.around
         } else {
@@ -101,6 +86,50 @@ impl StencilCache {
             self.select(wanted);
             &self.selected[..self.selected_len]
         }
+    }
+
+    /// The particle ranges of the 27 cells around cell `key`, in the fixed
+    /// stencil order (empty for unoccupied cells), looked up only when `key`
+    /// differs from the last call's.
+    #[inline]
+    fn around<R: LookupRecorder>(
+        &mut self,
+        hash: &SpatialHash,
+        key: u64,
+        recorder: &mut R,
+    ) -> &[Range<u32>; 27] {
+        if self.key == Some(key) {
+            return &self.around;
+        }
+        let previous = self.key.replace(key);
+        // Keys of particles are at least one cell inside the Morton range
+        // (`CellGeometry::key_of`), so every offset has a key.
+        if !R::COUNTS && previous.is_some_and(|p| morton::offset_unchecked(p, [1, 0, 0]) == key) {
+            // The next cell along x (half of all steps in Morton order):
+            // two thirds of the stencil are the last one's, moved by one.
+            for row in self.around.chunks_exact_mut(3) {
+                row[0] = row[1].clone();
+                row[1] = row[2].clone();
+            }
+            for s in (2..27).step_by(3) {
+                let o = OFFSETS[s];
+                let neighbour = morton::offset_unchecked(key, [1, o.y as i8, o.z as i8]);
+                self.around[s] = hash.table().find(neighbour).unwrap_or(0..0);
+            }
+        } else {
+            for (range, offset) in self.around.iter_mut().zip(OFFSETS) {
+                let o = [offset.x as i8, offset.y as i8, offset.z as i8];
+                let neighbour = morton::offset_unchecked(key, o);
+                *range = if !R::COUNTS {
+                    hash.table().find(neighbour).unwrap_or(0..0)
+                } else {
+                    let (found, probes) = hash.table().find_counting(neighbour);
+                    recorder.record(found.is_some(), probes);
+                    found.unwrap_or(0..0)
+                };
+            }
+        }
+        &self.around
     }
 
     fn select(&mut self, wanted: impl Fn(I64Vec3) -> bool) {
@@ -212,6 +241,330 @@ pub fn within(xi: DVec3, xj: DVec3, radius_squared: f32) -> Option<(glam::Vec3, 
     (r2 < radius_squared).then_some((d, r2))
 }
 
+/// Candidates are tested in blocks of this many consecutive particles, so
+/// that the distance tests of a block compile to vector instructions.
+const LANES: usize = 4;
+
+/// A cell is skipped when the distance from the particle to its box, in
+/// cell units, is at least `radius / cell_side * (1 + PRUNE_SLACK)`. Every
+/// pair the `f32` test of [`within`] accepts is closer than
+/// `radius * (1 + 3e-7)`, and cell coordinates (of magnitude below `2^21`)
+/// round by less than `1e-9` cells, both far below the slack, so a skipped
+/// cell never holds a neighbour and the lists are those of the full stencil.
+const PRUNE_SLACK: f64 = 1e-5;
+
+/// Particles per occupied cell, on average, from which the lists are built
+/// by [`Pass`] (blocks of [`LANES`] candidates per stencil cell) rather than
+/// one candidate at a time ([`exact_chunk`]). Both give the same lists.
+const MIN_OCCUPANCY: usize = 4;
+
+/// Relative width of the band around the squared radius in which the quick
+/// test in cell-local `f32` coordinates defers to [`within`]. The quick
+/// squared distance (cell units, each coordinate below 2 in magnitude)
+/// differs from the exact one by less than `1e-5` of the squared radius
+/// (about 8 `f32` roundings of coordinates below 2, plus cell coordinates
+/// that round by less than `1e-9` cells), so outside the band both tests
+/// agree and inside it the exact test decides: the lists are exactly those
+/// of [`within`].
+const BAND: f64 = 1e-4;
+
+/// For each axis and offset `-1, 0, 1` on it, the stencil cells (bits of a
+/// 27-bit mask, bit `s` for `OFFSETS[s]`) with that offset on that axis.
+const AXIS_CELLS: [[u32; 3]; 3] = {
+    let mut m = [[0u32; 3]; 3];
+    let mut s = 0;
+    while s < 27 {
+        let o = [s % 3, (s / 3) % 3, s / 9];
+        let mut a = 0;
+        while a < 3 {
+            m[a][o[a]] |= 1 << s;
+            a += 1;
+        }
+        s += 1;
+    }
+    m
+};
+
+/// For each 4-bit lane mask, its set lanes in increasing order (the rest
+/// zero) and their number, so that a block's accepted candidates are
+/// written with one store.
+const COMPRESS: [([u32; LANES], usize); 1 << LANES] = {
+    let mut t = [([0u32; LANES], 0); 1 << LANES];
+    let mut m = 0;
+    while m < 1 << LANES {
+        let mut n = 0;
+        let mut l = 0;
+        while l < LANES {
+            if m & (1 << l) != 0 {
+                t[m].0[n] = l as u32;
+                n += 1;
+            }
+            l += 1;
+        }
+        t[m].1 = n;
+        m += 1;
+    }
+    t
+};
+
+/// Every particle's position inside its cell, in cell units and `f32`
+/// (structure of arrays, padded with [`LANES`] - 1 far entries so that a
+/// block may start at any particle): `scaled(x) - floor(scaled(x))`.
+#[derive(Clone, Debug, Default)]
+struct Local {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl Local {
+    fn fill(&mut self, hash: &SpatialHash, positions: &[DVec3]) {
+        let geometry = hash.geometry;
+        let n = positions.len();
+        for axis in [&mut self.x, &mut self.y, &mut self.z] {
+            axis.clear();
+            axis.resize(n + LANES - 1, f32::INFINITY);
+        }
+        let (x, y, z) = (&mut self.x[..n], &mut self.y[..n], &mut self.z[..n]);
+        x.par_chunks_mut(CHUNK)
+            .zip(y.par_chunks_mut(CHUNK))
+            .zip(z.par_chunks_mut(CHUNK))
+            .zip(positions.par_chunks(CHUNK))
+            .for_each(|(((x, y), z), p)| {
+                for (((x, y), z), p) in x.iter_mut().zip(y).zip(z).zip(p) {
+                    let s = geometry.scaled(*p);
+                    *x = (s.x - floor(s.x)) as f32;
+                    *y = (s.y - floor(s.y)) as f32;
+                    *z = (s.z - floor(s.z)) as f32;
+                }
+            });
+    }
+
+    fn allocated_bytes(&self) -> usize {
+        (self.x.capacity() + self.y.capacity() + self.z.capacity()) * size_of::<f32>()
+    }
+}
+
+/// What one rebuild of the lists shares between its tasks.
+struct Pass<'a> {
+    hash: &'a SpatialHash,
+    positions: &'a [DVec3],
+    local: &'a Local,
+    radius_squared: f32,
+    /// Squared reach in cell units beyond which a cell is skipped.
+    prune: f64,
+    /// The band of the quick test: below `sure` accepted, from `unsure` on
+    /// rejected, in between decided by [`within`] (squared cell units).
+    sure: f32,
+    unsure: f32,
+}
+
+thread_local! {
+    /// Each worker's lists of the task at hand, before they are copied out
+    /// at their exact length; kept between rebuilds.
+    static SCRATCH: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl<'a> Pass<'a> {
+    fn new(hash: &'a SpatialHash, positions: &'a [DVec3], local: &'a Local) -> Self {
+        let geometry = &hash.geometry;
+        let radius_squared = (geometry.radius as f32).powi(2);
+        let reach = geometry.radius / geometry.cell_side * (1.0 + PRUNE_SLACK);
+        let cells_squared = radius_squared as f64 / (geometry.cell_side * geometry.cell_side);
+        Pass {
+            hash,
+            positions,
+            local,
+            radius_squared,
+            prune: reach * reach,
+            sure: (cells_squared * (1.0 - BAND)) as f32,
+            unsure: (cells_squared * (1.0 + BAND)) as f32,
+        }
+    }
+
+    /// Writes the lists of particles `range` (one task) into `list`, with
+    /// `out` as scratch.
+    ///
+    /// Cell by cell: the 27 ranges around the cell are looked up once; each
+    /// particle of the cell then tests the cells its reach meets, in
+    /// stencil order, a block of consecutive candidates at a time, and
+    /// appends the accepted ones with one store per block.
+    fn chunk<R: LookupRecorder>(
+        &self,
+        range: Range<usize>,
+        list: &mut ChunkLists,
+        out: &mut Vec<u32>,
+        recorder: &mut R,
+    ) {
+        let keys = &self.hash.keys()[range.clone()];
+        list.offsets.clear();
+        list.offsets.reserve_exact(range.len() + 1);
+        list.offsets.push(0);
+        let mut len = 0usize;
+        let mut cache = StencilCache::default();
+        let mut run = 0;
+        while run < keys.len() {
+            let around = cache.around(self.hash, keys[run], recorder);
+            let end = (around[13].end as usize - range.start).min(keys.len());
+            let mut occupied = 0;
+            let mut room = 0;
+            for (s, r) in around.iter().enumerate() {
+                if !r.is_empty() {
+                    occupied |= 1 << s;
+                    room += r.len() + LANES;
+                }
+            }
+            for i in range.start + run..range.start + end {
+                if out.len() < len + room {
+                    out.resize(len + room, 0);
+                }
+                let cells = occupied & self.reachable(i);
+                len = self.append(i, cells, around, out, len);
+                list.offsets.push(len as u32);
+            }
+            run = end;
+        }
+        copy_exact(&out[..len], &mut list.indices);
+    }
+
+    /// The mask of stencil cells particle `i` searches: for cells of side
+    /// `2h` the 2x2x2 block on its side of the cell centre (see
+    /// [`CellSize::TwoH`]), and of those only the ones whose box is within
+    /// reach.
+    #[inline]
+    fn reachable(&self, i: usize) -> u32 {
+        let geometry = &self.hash.geometry;
+        let mut mask = (1u32 << 27) - 1;
+        if geometry.cell_size == CellSize::TwoH {
+            let s = geometry.scaled(self.positions[i]);
+            for a in 0..3 {
+                mask &= if s[a] - floor(s[a]) >= 0.5 {
+                    AXIS_CELLS[a][1] | AXIS_CELLS[a][2]
+                } else {
+                    AXIS_CELLS[a][0] | AXIS_CELLS[a][1]
+                };
+            }
+        }
+        let f = [self.local.x[i], self.local.y[i], self.local.z[i]].map(f64::from);
+        // Squared gap to the box of the cell at offset -1, 0, 1 per axis.
+        let gap = |a: usize| [f[a] * f[a], 0.0, (1.0 - f[a]) * (1.0 - f[a])];
+        let (gx, gy, gz) = (gap(0), gap(1), gap(2));
+        let mut near = 0u32;
+        for (z, gz) in gz.into_iter().enumerate() {
+            for (y, gy) in gy.into_iter().enumerate() {
+                let gyz = gz + gy;
+                for (x, gx) in gx.into_iter().enumerate() {
+                    near |= ((gyz + gx < self.prune) as u32) << (9 * z + 3 * y + x);
+                }
+            }
+        }
+        mask & near
+    }
+
+    /// Appends to `out[len..]` the neighbours of particle `i` in the stencil
+    /// cells of `cells` (ranges `around`), in stencil then particle order,
+    /// and returns the new length. `out` must have room for every candidate
+    /// plus [`LANES`] per cell.
+    #[inline]
+    fn append(
+        &self,
+        i: usize,
+        mut cells: u32,
+        around: &[Range<u32>; 27],
+        out: &mut [u32],
+        mut len: usize,
+    ) -> usize {
+        let local = self.local;
+        let ui = [local.x[i], local.y[i], local.z[i]];
+        let xi = self.positions[i];
+        let i = i as u32;
+        while cells != 0 {
+            let s = cells.trailing_zeros() as usize;
+            cells &= cells - 1;
+            let o = OFFSETS[s];
+            // The particle relative to the candidate cell's corner.
+            let px = Vec4::splat(ui[0] - o.x as f32);
+            let py = Vec4::splat(ui[1] - o.y as f32);
+            let pz = Vec4::splat(ui[2] - o.z as f32);
+            let range = around[s].clone();
+            len = if s == 13 {
+                self.cell::<true>(i, xi, [px, py, pz], range, out, len)
+            } else {
+                self.cell::<false>(i, xi, [px, py, pz], range, out, len)
+            };
+        }
+        len
+    }
+
+    /// Appends the neighbours among candidates `range` (one stencil cell)
+    /// of particle `i` at `xi`, which is at `p` relative to the cell's
+    /// corner; `HOME` when the cell is the particle's own, which holds `i`.
+    #[inline(always)]
+    fn cell<const HOME: bool>(
+        &self,
+        i: u32,
+        xi: DVec3,
+        p: [Vec4; 3],
+        range: Range<u32>,
+        out: &mut [u32],
+        mut len: usize,
+    ) -> usize {
+        let (sure, unsure) = (Vec4::splat(self.sure), Vec4::splat(self.unsure));
+        let local = self.local;
+        // Whole blocks: the last may reach into the padding.
+        let Range { start, end } = range;
+        let blocks = (start as usize)
+            ..(start as usize + (end - start).div_ceil(LANES as u32) as usize * LANES);
+        let mut j = start;
+        for ((bx, by), bz) in local.x[blocks.clone()]
+            .chunks_exact(LANES)
+            .zip(local.y[blocks.clone()].chunks_exact(LANES))
+            .zip(local.z[blocks].chunks_exact(LANES))
+        {
+            let dx = p[0] - Vec4::from_slice(bx);
+            let dy = p[1] - Vec4::from_slice(by);
+            let dz = p[2] - Vec4::from_slice(bz);
+            // Lane-wise, the same order of operations as `within`.
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let valid = if end - j < LANES as u32 {
+                (1 << (end - j)) - 1
+            } else {
+                (1 << LANES) - 1
+            };
+            let mut accepted = r2.cmplt(sure).bitmask() as usize & valid;
+            let maybe = r2.cmplt(unsure).bitmask() as usize & valid;
+            if maybe != accepted {
+                accepted |= self.decide(xi, j, maybe & !accepted);
+            }
+            if HOME {
+                let own = i.wrapping_sub(j);
+                if own < LANES as u32 {
+                    accepted &= !(1 << own);
+                }
+            }
+            let (lanes, count) = COMPRESS[accepted];
+            let dst = &mut out[len..len + LANES];
+            for (d, l) in dst.iter_mut().zip(lanes) {
+                *d = j + l;
+            }
+            len += count;
+            j += LANES as u32;
+        }
+        len
+    }
+
+    /// The lanes of `lanes` (candidates `j + lane`) that [`within`] accepts.
+    #[cold]
+    fn decide(&self, xi: DVec3, j: u32, lanes: usize) -> usize {
+        (0..LANES)
+            .filter(|&l| {
+                lanes & (1 << l) != 0
+                    && within(xi, self.positions[j as usize + l], self.radius_squared).is_some()
+            })
+            .fold(0, |m, l| m | 1 << l)
+    }
+}
+
 /// The neighbours of every particle, rebuilt each step from the hash and
 /// then read by the density and force stages.
 ///
@@ -225,6 +578,52 @@ pub fn within(xi: DVec3, xj: DVec3, radius_squared: f32) -> Option<(glam::Vec3, 
 pub struct NeighborLists {
     chunks: Vec<ChunkLists>,
     len: usize,
+    /// Scratch of the pass, kept between rebuilds.
+    local: Local,
+}
+
+/// The lists of particles `range` by the plain search: every candidate of
+/// the stencil through [`within`], one at a time, pushed straight into the
+/// task's buffer (which keeps its capacity between steps). Used when cells
+/// hold fewer than [`MIN_OCCUPANCY`] particles on average (blocks would be
+/// mostly padding), and when some key was clamped (only non-finite or
+/// escaped positions), where cell-local coordinates and the reach of a
+/// cell's box mean nothing.
+fn exact_chunk<R: LookupRecorder>(
+    hash: &SpatialHash,
+    positions: &[DVec3],
+    range: Range<usize>,
+    list: &mut ChunkLists,
+    recorder: &mut R,
+) {
+    let r2 = (hash.geometry.radius as f32).powi(2);
+    list.offsets.clear();
+    list.offsets.reserve_exact(range.len() + 1);
+    list.offsets.push(0);
+    list.indices.clear();
+    let mut cache = StencilCache::default();
+    for i in range {
+        let xi = positions[i];
+        for r in cache.candidates_recording(hash, hash.keys()[i], xi, recorder) {
+            for j in r.clone() {
+                if j as usize != i && within(xi, positions[j as usize], r2).is_some() {
+                    list.indices.push(j);
+                }
+            }
+        }
+        list.offsets.push(list.indices.len() as u32);
+    }
+}
+
+/// Copies `from` into `to`, which gets exactly its length when it must
+/// grow (a fresh buffer: growing the old one would copy its stale
+/// contents).
+fn copy_exact(from: &[u32], to: &mut Vec<u32>) {
+    if to.capacity() < from.len() {
+        *to = Vec::with_capacity(from.len());
+    }
+    to.clear();
+    to.extend_from_slice(from);
 }
 
 #[derive(Clone, Debug, Default)]
@@ -264,35 +663,37 @@ impl NeighborLists {
     ) -> R {
         let n = positions.len();
         assert_eq!(hash.keys().len(), n, "hash built for other particles");
-        let r2 = (hash.geometry.radius as f32).powi(2);
         self.chunks
             .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
         self.len = n;
-        let recorders: Vec<R> = self
-            .chunks
-            .par_iter_mut()
-            .enumerate()
-            .map(|(c, list)| {
-                let mut recorder = R::default();
-                list.offsets.clear();
-                list.indices.clear();
-                list.offsets.push(0);
-                let mut cache = StencilCache::default();
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let xi = positions[i];
-                    let key = hash.keys()[i];
-                    for range in cache.candidates_recording(hash, key, xi, &mut recorder) {
-                        for j in range.clone() {
-                            if j as usize != i && within(xi, positions[j as usize], r2).is_some() {
-                                list.indices.push(j);
-                            }
-                        }
-                    }
-                    list.offsets.push(list.indices.len() as u32);
-                }
-                recorder
-            })
-            .collect();
+        // Blocks of LANES candidates pay off when cells hold several
+        // particles; in sparse ones most lanes would be padding.
+        let dense = hash.cells().len() * MIN_OCCUPANCY <= n;
+        let recorders: Vec<R> = if hash.keys_are_cells() && dense {
+            self.local.fill(hash, positions);
+            let pass = Pass::new(hash, positions, &self.local);
+            self.chunks
+                .par_iter_mut()
+                .enumerate()
+                .map(|(c, list)| {
+                    let mut recorder = R::default();
+                    let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+                    SCRATCH.with_borrow_mut(|out| pass.chunk(range, list, out, &mut recorder));
+                    recorder
+                })
+                .collect()
+        } else {
+            self.chunks
+                .par_iter_mut()
+                .enumerate()
+                .map(|(c, list)| {
+                    let mut recorder = R::default();
+                    let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+                    exact_chunk(hash, positions, range, list, &mut recorder);
+                    recorder
+                })
+                .collect()
+        };
         // Merged in task order, so the totals do not depend on the threads.
         recorders.into_iter().fold(R::default(), |mut all, r| {
             all.merge(r);
@@ -344,6 +745,7 @@ impl NeighborLists {
             .map(|c| (c.offsets.capacity() + c.indices.capacity()) * size_of::<u32>())
             .sum::<usize>()
             + self.chunks.capacity() * size_of::<ChunkLists>()
+            + self.local.allocated_bytes()
     }
 }
 

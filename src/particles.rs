@@ -2,6 +2,10 @@
 //! structure-of-arrays state that every later stage reads and writes.
 
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+
+/// Particles per parallel task of [`Particles::permute`].
+const PERMUTE_CHUNK: usize = 1 << 14;
 
 /// The particle state as structure-of-arrays. All fields have the same
 /// length (checked by [`Particles::debug_check`]); index `i` of every field
@@ -76,13 +80,27 @@ impl Particles {
     }
 
     /// Reorders every field so that new index `i` holds old particle
-    /// `order[i]`. `order` must be a permutation of `0..len`.
+    /// `order[i]`. `order` must be a permutation of `0..len`. The gathers
+    /// run in parallel over slices of the new order.
     pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
         self.debug_check();
         assert_eq!(order.len(), self.len(), "permutation of the wrong length");
-        fn apply<T: Copy>(field: &mut Vec<T>, order: &[u32], buffer: &mut Vec<T>) {
+        fn apply<T: Copy + Default + Send + Sync>(
+            field: &mut Vec<T>,
+            order: &[u32],
+            buffer: &mut Vec<T>,
+        ) {
             buffer.clear();
-            buffer.extend(order.iter().map(|&o| field[o as usize]));
+            buffer.resize(order.len(), T::default());
+            let source = &field[..];
+            buffer
+                .par_chunks_mut(PERMUTE_CHUNK)
+                .zip(order.par_chunks(PERMUTE_CHUNK))
+                .for_each(|(out, order)| {
+                    for (o, &i) in out.iter_mut().zip(order) {
+                        *o = source[i as usize];
+                    }
+                });
             std::mem::swap(field, buffer);
         }
         apply(&mut self.position, order, &mut scratch.dvec3);

@@ -26,6 +26,23 @@ use table::{CellTable, TableConfig};
 /// cells apart.
 pub const CELL_MARGIN: f64 = 1.0 / (1u64 << 20) as f64;
 
+/// `v.floor()` without the library call that `f64::floor` is on the
+/// baseline x86-64 target (no SSE4.1 rounding): truncation corrected by one
+/// where `|v| < 2^52` (there both are exact), `f64::floor` elsewhere
+/// (non-finite values included), so the result is always `v.floor()`.
+#[inline(always)]
+pub(crate) fn floor(v: f64) -> f64 {
+    if v.abs() < (1u64 << 52) as f64 {
+        let t = v as i64 as f64;
+        if t > v { t - 1.0 } else { t }
+    } else {
+        v.floor()
+    }
+}
+
+/// Particles per parallel task of the key computation.
+const SORT_CHUNK: usize = 1 << 14;
+
 /// Which cells a particle's neighbours are searched in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 pub enum CellSize {
@@ -89,7 +106,7 @@ impl CellGeometry {
     /// The integer cell of `x`, not clamped: may lie outside the Morton range.
     #[inline]
     pub fn cell_of(&self, x: DVec3) -> I64Vec3 {
-        self.scaled(x).floor().as_i64vec3()
+        self.scaled(x).map(floor).as_i64vec3()
     }
 
     /// The Morton key of the cell of `x`. Cells outside the Morton range
@@ -138,6 +155,13 @@ pub struct SpatialHash {
     sorter: KeySorter,
     order: Vec<u32>,
     scratch: PermuteScratch,
+    /// Indices whose key changed at the last sort (scratch).
+    moved: Vec<u32>,
+    /// Whether every particle's position was finite and its cell
+    /// (`CellGeometry::cell_of`) inside the clamp range of
+    /// `CellGeometry::key_of` at the last sort, so that each key is the
+    /// cell that really holds its particle.
+    unclamped: bool,
 }
 
 impl SpatialHash {
@@ -152,25 +176,70 @@ impl SpatialHash {
             sorter: KeySorter::default(),
             order: Vec::new(),
             scratch: PermuteScratch::default(),
+            unclamped: true,
+            moved: Vec::new(),
         }
     }
 
     /// Stage 1: computes every particle's cell key and reorders the
     /// particles (all fields, through [`Particles::permute`]) into key order.
     /// Returns whether the order changed.
+    ///
+    /// When the particles are as many as at the last sort, only those whose
+    /// key changed are sorted and merged into the rest
+    /// ([`KeySorter::sort_moved`]), unless more than a quarter changed or
+    /// the rest is out of order (then the full radix sort runs). Both give
+    /// the same stable order.
     pub fn sort(&mut self, particles: &mut Particles) -> bool {
         let geometry = self.geometry;
-        self.keys.resize(particles.len(), 0);
-        self.keys
-            .par_iter_mut()
-            .zip(particles.position.par_iter())
-            .with_min_len(4096)
-            .for_each(|(k, &x)| *k = geometry.key_of(x));
-        let moved = self.sorter.sort(&mut self.keys, &mut self.order);
-        if moved {
+        let n = particles.len();
+        // The keys of the last sort, when they were for as many particles,
+        // mostly still hold (particles rarely change cell in a step).
+        let previous = self.keys.len() == n;
+        self.keys.resize(n, 0);
+        let (lo, hi) = (morton::MIN_CELL + 1, morton::MAX_CELL - 1);
+        let parts: Vec<(bool, Vec<u32>)> = self
+            .keys
+            .par_chunks_mut(SORT_CHUNK)
+            .zip(particles.position.par_chunks(SORT_CHUNK))
+            .enumerate()
+            .map(|(c, (keys, positions))| {
+                let mut inside = true;
+                let mut moved = Vec::new();
+                for (i, (k, &x)) in keys.iter_mut().zip(positions).enumerate() {
+                    let key = geometry.key_of(x);
+                    if previous && key != *k {
+                        moved.push((c * SORT_CHUNK + i) as u32);
+                    }
+                    *k = key;
+                    let cell = geometry.cell_of(x);
+                    inside &= x.is_finite()
+                        && cell.cmpge(I64Vec3::splat(lo)).all()
+                        && cell.cmple(I64Vec3::splat(hi)).all();
+                }
+                (inside, moved)
+            })
+            .collect();
+        self.unclamped = parts.iter().all(|p| p.0);
+        let count: usize = parts.iter().map(|p| p.1.len()).sum();
+        let mut changed = None;
+        if previous && count <= n / 4 {
+            let mut moved = std::mem::take(&mut self.moved);
+            moved.clear();
+            moved.reserve_exact(count);
+            for (_, part) in &parts {
+                moved.extend_from_slice(part);
+            }
+            changed = self
+                .sorter
+                .sort_moved(&mut self.keys, &moved, &mut self.order);
+            self.moved = moved;
+        }
+        let changed = changed.unwrap_or_else(|| self.sorter.sort(&mut self.keys, &mut self.order));
+        if changed {
             particles.permute(&self.order, &mut self.scratch);
         }
-        moved
+        changed
     }
 
     /// Stage 2: finds the runs of equal keys and stores each occupied cell
@@ -199,6 +268,15 @@ impl SpatialHash {
         &self.keys
     }
 
+    /// True when, at the last [`SpatialHash::sort`], every position was
+    /// finite and lay in the cell its key names (no key was clamped to the
+    /// outermost ring: only escaped positions are). Then each cell's
+    /// particles lie in that cell's box up to rounding, which lets the
+    /// neighbour pass skip cells whose box is out of reach.
+    pub fn keys_are_cells(&self) -> bool {
+        self.unclamped
+    }
+
     /// Keys of the occupied cells, in Morton order.
     pub fn cells(&self) -> &[u64] {
         &self.cells
@@ -221,5 +299,6 @@ impl SpatialHash {
             + self.table.allocated_bytes()
             + self.sorter.allocated_bytes()
             + self.scratch.allocated_bytes()
+            + self.moved.capacity() * size_of::<u32>()
     }
 }

@@ -1,12 +1,15 @@
 //! Consumes one Morton key per particle and produces the stable permutation
-//! that sorts the particles by key (an LSD radix sort), so that the particles
-//! of a cell become contiguous.
+//! that sorts the particles by key (an LSD radix sort, or, when few keys
+//! changed since the last sort, a radix sort of the changed ones merged into
+//! the rest), so that the particles of a cell become contiguous.
 
 /// Reusable buffers of the radix sort, so that a step allocates nothing.
 #[derive(Clone, Debug, Default)]
 pub struct KeySorter {
     pairs: Vec<(u64, u32)>,
     scratch: Vec<(u64, u32)>,
+    moved_keys: Vec<u64>,
+    moved_order: Vec<u32>,
 }
 
 /// Bits of one radix digit.
@@ -68,9 +71,86 @@ impl KeySorter {
         true
     }
 
+    /// Like [`KeySorter::sort`] (same `keys` and `order` afterwards), for
+    /// keys of which only those at the ascending indices `moved` may be out
+    /// of place: the others must be in non-decreasing order, as when they
+    /// kept the key of the last sort. Returns `None`, leaving `keys` as they
+    /// were, when they are not; else whether the order changed.
+    ///
+    /// The moved keys are radix sorted by themselves, then merged from the
+    /// back with the compacted rest. Both runs are ordered by (key, index)
+    /// and so is the merge: the result is exactly the stable sort's. Costs
+    /// two passes over `keys` plus a sort of the moved ones.
+    pub fn sort_moved(
+        &mut self,
+        keys: &mut [u64],
+        moved: &[u32],
+        order: &mut Vec<u32>,
+    ) -> Option<bool> {
+        let n = keys.len();
+        assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
+        debug_assert!(moved.is_sorted() && moved.last().is_none_or(|&m| (m as usize) < n));
+        let mut next = moved.iter().peekable();
+        let mut last = 0;
+        for (i, &k) in keys.iter().enumerate() {
+            if next.next_if_eq(&&(i as u32)).is_none() {
+                if k < last {
+                    return None;
+                }
+                last = k;
+            }
+        }
+        let mut moved_keys = std::mem::take(&mut self.moved_keys);
+        moved_keys.clear();
+        moved_keys.extend(moved.iter().map(|&m| keys[m as usize]));
+        let mut moved_order = std::mem::take(&mut self.moved_order);
+        self.sort(&mut moved_keys, &mut moved_order);
+        // Now `moved_keys` is sorted and `moved_order` holds the indices.
+        for t in moved_order.iter_mut() {
+            *t = moved[*t as usize];
+        }
+        // Compact the keys that stayed to the front, with their indices.
+        order.clear();
+        order.resize(n, 0);
+        let mut next = moved.iter().peekable();
+        let mut stayed = 0;
+        for i in 0..n {
+            if next.next_if_eq(&&(i as u32)).is_none() {
+                keys[stayed] = keys[i];
+                order[stayed] = i as u32;
+                stayed += 1;
+            }
+        }
+        // Merge from the back: slot `w` is never ahead of the unread rest.
+        // The order is the identity exactly when every moved key lands at
+        // its own index (the others then fill the rest in order).
+        let (mut a, mut b) = (stayed, moved.len());
+        let mut changed = false;
+        while b > 0 {
+            let w = a + b - 1;
+            let (key, index) = (moved_keys[b - 1], moved_order[b - 1]);
+            if a > 0 && (keys[a - 1], order[a - 1]) > (key, index) {
+                keys[w] = keys[a - 1];
+                order[w] = order[a - 1];
+                a -= 1;
+            } else {
+                keys[w] = key;
+                order[w] = index;
+                changed |= w != index as usize;
+                b -= 1;
+            }
+        }
+        debug_assert!(keys.is_sorted());
+        self.moved_keys = moved_keys;
+        self.moved_order = moved_order;
+        Some(changed)
+    }
+
     /// Bytes held by the scratch buffers.
     pub fn allocated_bytes(&self) -> usize {
         (self.pairs.capacity() + self.scratch.capacity()) * std::mem::size_of::<(u64, u32)>()
+            + self.moved_keys.capacity() * size_of::<u64>()
+            + self.moved_order.capacity() * size_of::<u32>()
     }
 }
 
@@ -100,6 +180,47 @@ mod tests {
         check((0..5000).map(|_| next() >> 1).collect());
         check((0..5000).map(|_| next() % 17).collect());
         check((0..5000).map(|_| (next() % 5) << 40 | 7).collect());
+    }
+
+    #[test]
+    fn sorting_the_moved_keys_matches_the_full_sort() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut sorter = KeySorter::default();
+        for round in 0..50 {
+            let n = 1 + (next() % 3000) as usize;
+            let mut old: Vec<u64> = (0..n).map(|_| (next() % 64) << (round % 40)).collect();
+            old.sort();
+            let mut keys = old.clone();
+            let mut moved = Vec::new();
+            for (i, k) in keys.iter_mut().enumerate() {
+                if next() % 8 == 0 {
+                    *k = (next() % 64) << (round % 40);
+                    if *k != old[i] || next() % 2 == 0 {
+                        moved.push(i as u32);
+                    }
+                }
+            }
+            let (mut expected, mut expected_order) = (keys.clone(), Vec::new());
+            let changed = KeySorter::default().sort(&mut expected, &mut expected_order);
+            let mut order = Vec::new();
+            // Listing more indices than changed is allowed; fewer is caught.
+            let got = sorter.sort_moved(&mut keys, &moved, &mut order);
+            assert_eq!(got, Some(changed));
+            assert_eq!(keys, expected);
+            assert_eq!(order, expected_order);
+        }
+        let mut keys = vec![1, 5, 2, 9];
+        let mut order = Vec::new();
+        assert_eq!(sorter.sort_moved(&mut keys, &[], &mut order), None);
+        assert_eq!(keys, [1, 5, 2, 9]);
+        assert_eq!(sorter.sort_moved(&mut keys, &[1], &mut order), Some(true));
+        assert_eq!((keys, order), (vec![1, 2, 5, 9], vec![0, 2, 1, 3]));
     }
 
     #[test]
