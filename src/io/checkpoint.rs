@@ -328,11 +328,15 @@ mod tests {
         use proptest::prelude::*;
         let (_dir, path, _, state) = saved();
         let bytes = std::fs::read(&path).unwrap();
-        let mut runner = proptest::test_runner::TestRunner::new(proptest::test_runner::Config {
-            cases: 2000,
-            failure_persistence: None,
-            ..Default::default()
-        });
+        use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+        let mut runner = TestRunner::new_with_rng(
+            Config {
+                cases: 2000,
+                failure_persistence: None,
+                ..Default::default()
+            },
+            TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+        );
         let damage = (0..bytes.len(), any::<u8>(), 0..bytes.len(), any::<bool>());
         runner
             .run(&damage, |(at, byte, cut, truncate)| {

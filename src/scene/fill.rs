@@ -4,7 +4,7 @@
 
 use glam::{DVec3, Vec3};
 
-use super::{Lattice, Model, Scene};
+use super::{Lattice, Model, Num, Scene, Vector};
 
 /// The most particles a scene may create (ids are `u32`; each particle
 /// costs about 100 bytes of state and hash).
@@ -118,7 +118,7 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
                 "the bodies would hold about {estimate:.3e} particles at spacing {} m, more than \
                  the limit of {MAX_PARTICLES} (about {:.0} GiB of memory); use a larger `h` or \
                  `spacing`",
-                scene.spacing,
+                Num(scene.spacing),
                 estimate * 100.0 / (1u64 << 30) as f64
             ),
         });
@@ -133,7 +133,7 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
                 "the bodies would hold about {estimate:.3e} particles at spacing {} m, which \
                  need about {:.1} GiB ({BYTES_PER_PARTICLE:.0} bytes each), but only {:.1} GiB \
                  of memory is available; use a larger `h` or `spacing`",
-                scene.spacing,
+                Num(scene.spacing),
                 needed / (1u64 << 30) as f64,
                 available as f64 / (1u64 << 30) as f64
             ),
@@ -144,7 +144,10 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
         if let Some(other) = scene.bodies[..b].iter().position(|o| o.shape.contains(p)) {
             return Err(FillError {
                 body: b,
-                message: format!("body {b} overlaps body {other} (both contain {p})"),
+                message: format!(
+                    "body {b} overlaps body {other} (both contain {})",
+                    Vector(p)
+                ),
             });
         }
         counts[b] += 1;
@@ -156,7 +159,7 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
             message: format!(
                 "body {b} contains no lattice point at spacing {} m, so no particle: make it \
                  larger or the spacing smaller",
-                scene.spacing
+                Num(scene.spacing)
             ),
         });
     }

@@ -425,7 +425,10 @@ impl Validator<'_> {
 
     fn finite<T: Copy>(&self, key: &str, v: &S<T>, values: &[f64]) -> Result<(), SceneError> {
         match values.iter().find(|x| !x.is_finite()) {
-            Some(bad) => Err(self.error(v.span(), format!("`{key}` must be finite, got {bad}"))),
+            Some(bad) => Err(self.error(
+                v.span(),
+                format!("`{key}` must be finite, got {}", Num(*bad)),
+            )),
             None => Ok(()),
         }
     }
@@ -435,7 +438,7 @@ impl Validator<'_> {
         let x = *v.get_ref();
         self.finite(key, &v, &[x])?;
         if x <= 0.0 {
-            return Err(self.error(v.span(), format!("`{key}` must be > 0, got {x}")));
+            return Err(self.error(v.span(), format!("`{key}` must be > 0, got {}", Num(x))));
         }
         Ok(x)
     }
@@ -452,10 +455,12 @@ impl Validator<'_> {
         let x = *v.get_ref();
         self.finite(key, &v, &[x])?;
         if !(lo..=hi).contains(&x) {
-            return Err(self.error(
-                v.span(),
-                format!("`{key}` must lie in [{lo}, {hi}], got {x}"),
-            ));
+            let rule = if hi == f64::MAX {
+                format!("be >= {}", Num(lo))
+            } else {
+                format!("lie in [{}, {}]", Num(lo), Num(hi))
+            };
+            return Err(self.error(v.span(), format!("`{key}` must {rule}, got {}", Num(x))));
         }
         Ok(x)
     }
@@ -521,7 +526,22 @@ impl Validator<'_> {
             s => Some(self.positive("spacing", s, 0.0)?),
         };
         let h_default = given_spacing.map_or(0.05, |s| s * spacing_per_h);
+        let h_span = f.h.as_ref().map(|v| v.span());
         let h = self.positive("h", f.h, h_default)?;
+        // The kernels' constants (`h^-9` of poly6) are `f32`: outside this
+        // range they overflow or vanish.
+        if !(H_RANGE.0..=H_RANGE.1).contains(&h) {
+            let message = format!(
+                "`h` must lie in [{}, {}] m (the kernel constants are f32), got {}",
+                Num(H_RANGE.0),
+                Num(H_RANGE.1),
+                Num(h)
+            );
+            return Err(match h_span {
+                Some(span) => self.error(span, message),
+                None => self.source.general(message),
+            });
+        }
         let spacing = given_spacing.unwrap_or(h / spacing_per_h);
         let rho0 = self.positive("rho0", f.rho0, 1000.0)?;
         let k = self.in_closed("k", f.k, 1000.0, 0.0, f64::MAX)?;
@@ -629,11 +649,12 @@ impl Validator<'_> {
         if let Err((axis, coordinate, cell)) = geometry.check_box(domain.min, domain.max) {
             let axis = ["x", "y", "z"][axis];
             let message = format!(
-                "the domain is too large for the spatial hash: on axis {axis}, {coordinate} m \
-                     lies in cell {cell} of side {:.6} m, but the Morton key holds {} cells per \
+                "the domain is too large for the spatial hash: on axis {axis}, {} m \
+                     lies in cell {cell} of side {} m, but the Morton key holds {} cells per \
                      axis (cells {} to {} around the domain centre, one kept free on each side); \
                      use a smaller domain or a larger `h`",
-                geometry.cell_side,
+                Num(coordinate),
+                Num(geometry.cell_side),
                 1u64 << morton::BITS_PER_AXIS,
                 morton::MIN_CELL + 1,
                 morton::MAX_CELL - 1
@@ -648,8 +669,9 @@ impl Validator<'_> {
             if steps > COURSE_LATTICE_MAX_STEPS {
                 let message = format!(
                     "`lattice = \"course\"` accumulates coordinates in f32 and allows at most \
-                         {COURSE_LATTICE_MAX_STEPS} spacings across the domain, got {steps:.0}; \
-                         set `lattice = \"exact\"`"
+                         {COURSE_LATTICE_MAX_STEPS} spacings across the domain, got {}; \
+                         set `lattice = \"exact\"`",
+                    Num(steps.round())
                 );
                 return Err(match f.lattice {
                     Some(l) => self.error(l.span(), message),
@@ -916,12 +938,49 @@ impl Validator<'_> {
             return Err(self.error(
                 span,
                 format!(
-                    "{label} spans {lo} to {hi}, which is not inside the domain {} to {}",
-                    domain.min, domain.max
+                    "{label} spans {} to {}, which is not inside the domain {} to {}",
+                    Vector(lo),
+                    Vector(hi),
+                    Vector(domain.min),
+                    Vector(domain.max)
                 ),
             ));
         }
         Ok(Body { shape, velocity })
+    }
+}
+
+/// The support radii a scene may use (m).
+pub const H_RANGE: (f64, f64) = (1e-4, 1e3);
+
+/// A number as error messages show it: plain when moderate, in exponent
+/// form when huge or tiny (`f64`'s `Display` spells `1e308` out in 309
+/// digits).
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x.is_finite() && x != 0.0 && !(1e-6..1e9).contains(&x.abs()) {
+            write!(f, "{x:e}")
+        } else {
+            write!(f, "{x}")
+        }
+    }
+}
+
+/// A vector as error messages show it: `[x, y, z]`, each a [`Num`].
+pub struct Vector(pub DVec3);
+
+impl std::fmt::Display for Vector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "[{}, {}, {}]",
+            Num(self.0.x),
+            Num(self.0.y),
+            Num(self.0.z)
+        )
     }
 }
 

@@ -6,7 +6,7 @@ use std::cell::Cell;
 use std::path::Path;
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use sparsph::{Scene, Simulation};
 
 fn shipped() -> Vec<(String, String)> {
@@ -118,11 +118,15 @@ fn apply(text: &str, m: &Mutation) -> Vec<u8> {
 #[test]
 fn mutated_scenes_load_or_fail_with_a_clear_error_never_a_panic() {
     let scenes = shipped();
-    let mut runner = TestRunner::new(Config {
-        cases: 10_000,
-        failure_persistence: None,
-        ..Config::default()
-    });
+    // A fixed seed: the same 10 000 mutants on every run.
+    let mut runner = TestRunner::new_with_rng(
+        Config {
+            cases: 10_000,
+            failure_persistence: None,
+            ..Config::default()
+        },
+        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+    );
     let (refused, ran) = (Cell::new(0u32), Cell::new(0u32));
     runner
         .run(&(0..scenes.len(), mutation()), |(k, m)| {
