@@ -45,7 +45,7 @@ pub enum Model {
     /// Weakly compressible SPH (Monaghan 1994, 2005; Becker & Teschner
     /// 2007): Wendland C2 kernel, Tait equation of state, the
     /// momentum-conserving pressure term, Monaghan artificial viscosity,
-    /// free-slip walls with a semi-analytic wall term.
+    /// free-slip walls of mirror images.
     Wcsph,
 }
 
