@@ -137,12 +137,19 @@ pub struct NeighborReport {
     pub peak_rss_per_point: Option<f64>,
 }
 
-/// A small xorshift generator: the benchmark's points and displacements
-/// depend only on the seed.
-struct XorShift(u64);
+/// A small xorshift generator (Marsaglia 2003, shifts 13, 7, 17): the
+/// benchmarks' and tools' generated points depend only on the seed.
+#[derive(Clone, Debug)]
+pub struct XorShift(u64);
 
 impl XorShift {
-    fn next(&mut self) -> u64 {
+    /// The generator started from `seed` (made odd, so never zero).
+    pub fn new(seed: u64) -> Self {
+        XorShift(seed | 1)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
         self.0 ^= self.0 << 13;
         self.0 ^= self.0 >> 7;
         self.0 ^= self.0 << 17;
@@ -150,14 +157,14 @@ impl XorShift {
     }
 
     /// Uniform in `[0, 1)`.
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
 
 /// The points of `set` with about `n` points in all.
 pub fn points(set: PointSet, n: usize, seed: u64) -> Vec<DVec3> {
-    let mut rng = XorShift(seed | 1);
+    let mut rng = XorShift::new(seed);
     match set {
         PointSet::Lattice => {
             let side = (n as f64).cbrt().round().max(1.0) as usize;
@@ -225,7 +232,7 @@ pub fn bench_neighbors(
     let build_s = t.elapsed().as_secs_f64();
     let mut lists = NeighborLists::build(&hash, &particles.position);
     let pairs = lists.pair_count();
-    let mut rng = XorShift(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
+    let mut rng = XorShift::new(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
     let mut times = Vec::new();
     for _ in 0..steps.max(1) {
         for x in &mut particles.position {

@@ -19,7 +19,7 @@ pub const CHUNK: usize = 512;
 /// The 27 cell offsets in the fixed order `z`, then `y`, then `x` from -1 to
 /// 1; this order (with particle order inside a cell) fixes the order of
 /// every sum, which keeps results independent of the thread count.
-const OFFSETS: [I64Vec3; 27] = {
+pub const OFFSETS: [I64Vec3; 27] = {
     let mut o = [I64Vec3::ZERO; 27];
     let mut n = 0;
     while n < 27 {

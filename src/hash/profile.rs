@@ -12,20 +12,16 @@ use super::morton;
 use super::order::KeyOrder;
 use super::stats::{ProbeHistogram, longest_cluster};
 use super::table::{CellTable, HashFunction, MAX_LOAD_LIMIT, Probing, TableConfig};
-
-/// The 27 stencil offsets of a cell, its own included.
-fn stencil() -> impl Iterator<Item = I64Vec3> {
-    (0..27).map(|n| I64Vec3::new(n % 3 - 1, (n / 3) % 3 - 1, n / 9 - 1))
-}
+use crate::neighbors::OFFSETS;
 
 /// The lookups a neighbour pass makes over `cells`: for each cell, its 27
-/// stencil cells, in the pass's order; `true` where the cell is occupied.
+/// stencil cells, in the pass's order ([`OFFSETS`]); `true` where the cell is occupied.
 /// Stencil cells outside the Morton range are left out.
 pub fn stencil_lookups(cells: &[I64Vec3]) -> Vec<(I64Vec3, bool)> {
     let occupied: HashSet<I64Vec3> = cells.iter().copied().collect();
     let mut out = Vec::with_capacity(cells.len() * 27);
     for &c in cells {
-        for o in stencil() {
+        for o in OFFSETS {
             let n = c + o;
             if morton::in_range(n) {
                 out.push((n, occupied.contains(&n)));
@@ -154,13 +150,8 @@ mod tests {
     /// per hit and 2.5 per miss (within a few percent).
     #[test]
     fn random_keys_match_the_textbook_curve_at_load_one_half() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = crate::bench::XorShift::new(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || rng.next_u64();
         let capacity = 1 << 16;
         let mut table = CellTable::new(TableConfig {
             hash: HashFunction::Murmur,

@@ -241,25 +241,17 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, String> {
 
 /// The checkpoints of scene `name` in `dir`, newest (highest frame) first.
 pub fn list(dir: &Path, name: &str) -> Result<Vec<(u32, PathBuf)>> {
-    let prefix = format!("{name}_checkpoint_");
-    let mut found = Vec::new();
-    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
-        let file = entry.file_name().to_string_lossy().into_owned();
-        let frame = file
-            .strip_prefix(&prefix)
-            .and_then(|rest| rest.strip_suffix(".bin"))
-            .and_then(|digits| digits.parse::<u32>().ok());
-        if let Some(frame) = frame {
-            found.push((frame, entry.path()));
-        }
-    }
-    found.sort_by_key(|f| std::cmp::Reverse(f.0));
-    Ok(found)
+    scan(dir, Some(name))
 }
 
 /// The checkpoints of any scene in `dir` (by file name), newest first.
 pub fn list_any(dir: &Path) -> Result<Vec<(u32, PathBuf)>> {
+    scan(dir, None)
+}
+
+/// The files `SCENE_checkpoint_FFFF.bin` in `dir` (of scene `name` only,
+/// when given), by frame, newest first; ties in file-name order.
+fn scan(dir: &Path, name: Option<&str>) -> Result<Vec<(u32, PathBuf)>> {
     let mut found = Vec::new();
     for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
         let entry = entry.map_err(|e| Error::io(dir, e))?;
@@ -267,6 +259,7 @@ pub fn list_any(dir: &Path) -> Result<Vec<(u32, PathBuf)>> {
         let frame = file
             .strip_suffix(".bin")
             .and_then(|stem| stem.rsplit_once("_checkpoint_"))
+            .filter(|(scene, _)| name.is_none_or(|n| n == *scene))
             .and_then(|(_, digits)| digits.parse::<u32>().ok());
         if let Some(frame) = frame {
             found.push((frame, entry.path()));

@@ -14,6 +14,7 @@ use glam::{DVec3, I64Vec3};
 use plotters::prelude::*;
 use sparsph::Scene;
 use sparsph::Simulation;
+use sparsph::bench::XorShift;
 use sparsph::hash::order::KeyOrder;
 use sparsph::hash::profile::{
     Profile, capacity_for_load, knuth_linear, profile, stencil_lookups, time_lookups,
@@ -133,13 +134,8 @@ fn hostile() -> Vec<KeySet> {
         .map(|n| I64Vec3::new(n % 64, 0, n / 64))
         .collect();
     let line = (0..4096).map(|n| I64Vec3::new(n, 0, 0)).collect();
-    let mut state = 0x2545_f491_4f6c_dd1du64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
+    let mut rng = XorShift::new(0x2545_f491_4f6c_dd1d);
+    let mut next = move || rng.next_u64();
     let mut droplets = Vec::new();
     for _ in 0..64 {
         let centre = I64Vec3::new(

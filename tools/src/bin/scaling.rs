@@ -11,7 +11,7 @@ use anyhow::Context;
 use clap::Parser;
 use plotters::prelude::*;
 use sparsph::Scene;
-use sparsph::bench::{StepReport, bench_steps};
+use sparsph::bench::{StepReport, XorShift, bench_steps};
 
 /// Time full steps of dense and sparse scenes from 10^4 to a few 10^6 particles.
 #[derive(Parser)]
@@ -39,13 +39,8 @@ const DENSE_H: [f64; 6] = [0.025, 0.0125, 0.01, 0.0075, 0.005, 0.0033];
 /// 1000 m square, their lowest points 0.1 to 2 m above a damped floor, open
 /// top and sides, course model at `h = 0.01`.
 fn rain(radius: f64) -> String {
-    let mut state = 0x2545_f491_4f6c_dd1du64;
-    let mut unit = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = XorShift::new(0x2545_f491_4f6c_dd1d);
+    let mut unit = move || rng.unit();
     let mut text = String::from(
         "name = \"rain_scaling\"\nh = 0.01\ndt = \"auto\"\nlattice = \"exact\"\n\
          [domain]\nmin = [-600, 0.0, -600]\nmax = [600, 5.0, 600]\n\
