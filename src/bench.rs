@@ -13,7 +13,7 @@ use crate::hash::{CellGeometry, CellSize, SpatialHash};
 use crate::neighbors::NeighborLists;
 use crate::particles::Particles;
 use crate::scene::Scene;
-use crate::sim::Simulation;
+use crate::sim::{Simulation, StageTimes};
 
 /// What `sparsph bench step` measured.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -30,6 +30,13 @@ pub struct StepReport {
     pub step_s: f64,
     /// Fastest step (s).
     pub min_step_s: f64,
+    /// Mean wall time of one step (s): what a run pays per step when some
+    /// steps cost more than others (lists kept with a skin are searched
+    /// again only on some steps, which the median may not show).
+    pub mean_step_s: f64,
+    /// Neighbour searches during the timed steps (one per step without a
+    /// skin).
+    pub searches: u64,
     /// `particles / step_s`.
     pub particle_steps_per_s: f64,
     /// Bytes the simulation holds (state, hash, per-step buffers).
@@ -47,6 +54,9 @@ pub struct StepReport {
     pub domain_volume: f64,
     /// Whether the neighbour pass counted its lookups.
     pub hash_stats: bool,
+    /// Median wall time of each stage over the timed steps (s); the
+    /// medians need not add up to `step_s`.
+    pub stages: StageTimes,
 }
 
 /// Peak resident memory of this process (bytes), from `/proc/self/status`.
@@ -67,15 +77,31 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
         sim.step();
     }
     let particles = sim.particles().len();
-    let mut times: Vec<f64> = (0..steps.max(1))
+    let searches = sim.searches();
+    let (mut times, stages): (Vec<f64>, Vec<StageTimes>) = (0..steps.max(1))
         .map(|_| {
+            let before = sim.stage_times();
             let t = Instant::now();
             sim.step();
-            t.elapsed().as_secs_f64()
+            (t.elapsed().as_secs_f64(), sim.stage_times().since(&before))
         })
-        .collect();
+        .unzip();
+    let mean_step_s = times.iter().sum::<f64>() / times.len() as f64;
     times.sort_by(f64::total_cmp);
     let step_s = times[times.len() / 2];
+    let median = |stage: fn(&StageTimes) -> f64| {
+        let mut t: Vec<f64> = stages.iter().map(stage).collect();
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    };
+    let stages = StageTimes {
+        sort: median(|s| s.sort),
+        table: median(|s| s.table),
+        neighbors: median(|s| s.neighbors),
+        density: median(|s| s.density),
+        forces: median(|s| s.forces),
+        integrate: median(|s| s.integrate),
+    };
     let allocated = sim.allocated_bytes();
     StepReport {
         scene: scene.name.clone(),
@@ -84,6 +110,8 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
         steps: times.len(),
         step_s,
         min_step_s: times[0],
+        mean_step_s,
+        searches: sim.searches() - searches,
         particle_steps_per_s: particles as f64 / step_s,
         allocated_bytes: allocated,
         allocated_bytes_per_particle: allocated as f64 / particles.max(1) as f64,
@@ -92,6 +120,7 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
         table_capacity: sim.hash().table().capacity(),
         domain_volume: (scene.domain.max - scene.domain.min).element_product(),
         hash_stats: count_lookups,
+        stages,
     }
 }
 

@@ -155,13 +155,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let report = thread_pool(threads)?
                 .install(|| bench::bench_steps(&scene, warmup, steps, hash_stats));
             println!(
-                "{}: {} particles, {} threads: {:.3} ms per step (median of {}), {:.3e} \
-                 particle-steps/s, {:.0} B/particle allocated{}",
+                "{}: {} particles, {} threads: {:.3} ms per step (median of {}; mean {:.3}), \
+                 {:.3e} particle-steps/s, {:.0} B/particle allocated{}",
                 report.scene,
                 report.particles,
                 report.threads,
                 report.step_s * 1e3,
                 report.steps,
+                report.mean_step_s * 1e3,
                 report.particle_steps_per_s,
                 report.allocated_bytes_per_particle,
                 report
@@ -171,6 +172,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         b as f64 / report.particles as f64
                     ))
                     .unwrap_or_default()
+            );
+            let t = &report.stages;
+            println!(
+                "stages (ms, medians): sort {:.3}, table {:.3}, neighbours {:.3}, density {:.3}, \
+                 forces {:.3}, integrate {:.3}; {} searches in {} steps",
+                t.sort * 1e3,
+                t.table * 1e3,
+                t.neighbors * 1e3,
+                t.density * 1e3,
+                t.forces * 1e3,
+                t.integrate * 1e3,
+                report.searches,
+                report.steps
             );
             println!("{}", serde_json::to_string(&report)?);
             Ok(())

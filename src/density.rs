@@ -25,7 +25,8 @@ pub fn compute(
         let mut sum = h2 * h2 * h2;
         for &j in list {
             let r2 = (xi - positions[j as usize]).as_vec3().length_squared();
-            let z = h2 - r2;
+            // Lists kept with a skin hold pairs beyond `h`: they add +0.
+            let z = (h2 - r2).max(0.0);
             sum += z * z * z;
         }
         scale * sum
@@ -51,7 +52,10 @@ pub fn summation(
         let xi = positions[i];
         let mut sum = self_term;
         for &j in list {
-            sum += kernel.value((xi - positions[j as usize]).as_vec3().length());
+            let r2 = (xi - positions[j as usize]).as_vec3().length_squared();
+            if r2 < kernel.radius_squared {
+                sum += kernel.value(r2.sqrt());
+            }
         }
         for mirror in MirrorImages::near(xi, walls, support as f64).iter() {
             for j in list.iter().map(|&j| j as usize).chain([i]) {

@@ -64,6 +64,7 @@ pub fn compute(
     let half_k = 0.5 * force.bulk_modulus;
     let two_rho0 = 2.0 * force.rest_density;
     let inv_h = 1.0 / h;
+    let h2 = force.kernel.radius_squared;
     neighbors.gather(acceleration, |i, list| {
         let xi = input.position[i];
         let vi = input.velocity[i];
@@ -73,6 +74,10 @@ pub fn compute(
             let j = j as usize;
             let d = (xi - input.position[j]).as_vec3();
             let r2 = d.length_squared();
+            if r2 >= h2 {
+                // Only lists kept with a skin hold such pairs.
+                continue;
+            }
             let rho_j = input.density[j];
             let q = r2.sqrt() * inv_h;
             let u = 1.0 - q;

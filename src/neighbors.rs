@@ -33,6 +33,46 @@ pub const OFFSETS: [I64Vec3; 27] = {
     o
 };
 
+/// Lines of a [`RecentCells`] cache (a power of two).
+const RECENT: usize = 1024;
+
+/// The table's answers for the cells one task has looked up, direct-mapped
+/// on the low bits of the Morton key. A task covers a compact run of cells
+/// in Morton order, and each cell is in the stencil of up to 27 of them, so
+/// most lookups are repeats: served from these 16 KiB (in the core's first
+/// cache level) rather than from the table, whose slots are scattered by
+/// the hash. A line holds one key; a newer key that maps to it replaces it.
+/// Answers are exact (an occupied cell's range, or the empty range for an
+/// unoccupied one), so the lists do not depend on what the cache holds.
+#[derive(Clone, Debug)]
+struct RecentCells {
+    /// `(key, start, end)`; `key == u64::MAX` (never a Morton key) for an
+    /// empty line.
+    lines: Box<[(u64, u32, u32); RECENT]>,
+}
+
+impl Default for RecentCells {
+    fn default() -> Self {
+        RecentCells {
+            lines: Box::new([(u64::MAX, 0, 0); RECENT]),
+        }
+    }
+}
+
+impl RecentCells {
+    /// The range of cell `key`, from the cache or else from the table.
+    #[inline]
+    fn find(&mut self, hash: &SpatialHash, key: u64) -> Range<u32> {
+        debug_assert!(key != u64::MAX, "bit 63 of a Morton key is never set");
+        let line = &mut self.lines[key as usize & (RECENT - 1)];
+        if line.0 != key {
+            let range = hash.table().find(key).unwrap_or(0..0);
+            *line = (key, range.start, range.end);
+        }
+        line.1..line.2
+    }
+}
+
 /// Looks up the 27 cells around a particle's cell once and serves them to
 /// every following particle of the same cell.
 #[derive(Clone, Debug)]
@@ -41,6 +81,7 @@ pub struct StencilCache {
     around: [Range<u32>; 27],
     selected: [Range<u32>; 27],
     selected_len: usize,
+    recent: RecentCells,
 }
 
 impl Default for StencilCache {
@@ -50,6 +91,7 @@ impl Default for StencilCache {
             around: std::array::from_fn(|_| 0..0),
             selected: std::array::from_fn(|_| 0..0),
             selected_len: 0,
+            recent: RecentCells::default(),
         }
     }
 }
@@ -114,14 +156,14 @@ impl StencilCache {
             for s in (2..27).step_by(3) {
                 let o = OFFSETS[s];
                 let neighbour = morton::offset_unchecked(key, [1, o.y as i8, o.z as i8]);
-                self.around[s] = hash.table().find(neighbour).unwrap_or(0..0);
+                self.around[s] = self.recent.find(hash, neighbour);
             }
         } else {
             for (range, offset) in self.around.iter_mut().zip(OFFSETS) {
                 let o = [offset.x as i8, offset.y as i8, offset.z as i8];
                 let neighbour = morton::offset_unchecked(key, o);
                 *range = if !R::COUNTS {
-                    hash.table().find(neighbour).unwrap_or(0..0)
+                    self.recent.find(hash, neighbour)
                 } else {
                     let (found, probes) = hash.table().find_counting(neighbour);
                     recorder.record(found.is_some(), probes);
@@ -239,6 +281,16 @@ pub fn within(xi: DVec3, xj: DVec3, radius_squared: f32) -> Option<(glam::Vec3, 
     let d = (xi - xj).as_vec3();
     let r2 = d.length_squared();
     (r2 < radius_squared).then_some((d, r2))
+}
+
+/// How far (m) each particle may move from where it was when lists of
+/// radius `h (1 + skin)` were searched, with every pair now closer than `h`
+/// still in them: half the skin (two particles that moved less than that
+/// each were closer than `h + skin h`), less `1e-5 h`, far more than the
+/// `f32` rounding of the distance tests (below `1e-6` of `h`). At most 0:
+/// the lists must be searched after any move.
+pub fn skin_travel(h: f64, skin: f64) -> f64 {
+    (0.5 * skin - 1e-5).max(0.0) * h
 }
 
 /// Candidates are tested in blocks of this many consecutive particles, so

@@ -13,7 +13,7 @@ use crate::hash::stats::{LookupCounts, Stats};
 use crate::integrate;
 use crate::integrate::Walls;
 use crate::kernel::{CourseKernel, WendlandKernel};
-use crate::neighbors::NeighborLists;
+use crate::neighbors::{self, NeighborLists};
 use crate::particles::Particles;
 use crate::scene::{Model, Scene, TimeStep, gravity_ramp_factor};
 
@@ -76,6 +76,48 @@ pub struct Clock {
     pub removed: u64,
 }
 
+/// Wall time spent in each stage of [`Simulation::step`] (s), summed over
+/// the steps since the simulation was built: `sparsph bench step` reports
+/// the median of each. Reading the clock seven times a step costs well
+/// under a microsecond; no result depends on it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StageTimes {
+    /// Stage 1: keys and the sort into cell order.
+    pub sort: f64,
+    /// Stage 2: the table of occupied cells.
+    pub table: f64,
+    /// Stage 3: the neighbour lists.
+    pub neighbors: f64,
+    /// Stage 4: densities.
+    pub density: f64,
+    /// Stage 5: accelerations.
+    pub forces: f64,
+    /// Stages 6-7: leapfrog, walls and removal through open sides.
+    pub integrate: f64,
+}
+
+impl StageTimes {
+    /// The times of `self` less those of `earlier` (the stages of the steps
+    /// in between).
+    pub fn since(&self, earlier: &StageTimes) -> StageTimes {
+        StageTimes {
+            sort: self.sort - earlier.sort,
+            table: self.table - earlier.table,
+            neighbors: self.neighbors - earlier.neighbors,
+            density: self.density - earlier.density,
+            forces: self.forces - earlier.forces,
+            integrate: self.integrate - earlier.integrate,
+        }
+    }
+}
+
+/// Adds the wall time since `*start` to `total` and restarts the clock.
+fn lap(start: &mut std::time::Instant, total: &mut f64) {
+    let now = std::time::Instant::now();
+    *total += (now - *start).as_secs_f64();
+    *start = now;
+}
+
 /// The complete state of a simulation between two steps, everything a
 /// checkpoint needs to continue exactly: the particles in their current
 /// order and the clock. The hash, the lists and the densities are derived
@@ -124,6 +166,18 @@ pub struct Simulation {
     /// and what the last counting pass saw.
     counting: bool,
     lookups: Option<LookupCounts>,
+    times: StageTimes,
+    /// How far a particle may move before the lists expire (m,
+    /// [`neighbors::skin_travel`]), 0 without a skin ([`Scene::skin`]):
+    /// lists hold the pairs closer than `h (1 + skin)`.
+    travel: f64,
+    /// Positions at the last search (only kept when `skin > 0`).
+    searched_at: Vec<DVec3>,
+    /// True when the lists no longer index the particles (some were
+    /// removed, or the state was changed from outside).
+    lists_stale: bool,
+    /// Neighbour searches (stages 1-3) so far.
+    searches: u64,
 }
 
 impl Simulation {
@@ -230,6 +284,11 @@ impl Simulation {
             pressure_terms: Vec::new(),
             counting: false,
             lookups: None,
+            times: StageTimes::default(),
+            travel: neighbors::skin_travel(scene.support_radius, scene.skin),
+            searched_at: Vec::new(),
+            lists_stale: true,
+            searches: 0,
         }
     }
 
@@ -261,6 +320,12 @@ impl Simulation {
     ///    walls;
     /// 7. remove the particles that left through open sides.
     ///
+    /// With a neighbour-list skin ([`Scene::skin`]) stages 1-3 run only
+    /// when the lists have expired (some particle moved half the skin since
+    /// their search, or particles were removed) and at every frame; in
+    /// between, the particles keep their order and the density and force
+    /// sums skip the listed pairs that are not closer than `h`.
+    ///
     /// Stages 1-4 are skipped when a frame already ran them at these
     /// positions ([`Simulation::refresh_density`]). The step length follows
     /// the scene's [`TimeStep`] rule.
@@ -272,12 +337,28 @@ impl Simulation {
     /// pass time `limit` (s); a step that reaches it ends exactly on it.
     pub fn step_until(&mut self, limit: f64) {
         if !self.density_current {
-            self.search();
+            if self.lists_expired() {
+                self.search();
+            }
             self.compute_density();
         }
+        let mut clock = std::time::Instant::now();
         self.compute_forces();
+        lap(&mut clock, &mut self.times.forces);
         self.integrate(limit);
         self.remove_escaped();
+        lap(&mut clock, &mut self.times.integrate);
+    }
+
+    /// Neighbour searches (sort, table and lists) so far: one per step and
+    /// frame without a skin, fewer with one.
+    pub fn searches(&self) -> u64 {
+        self.searches
+    }
+
+    /// The wall time spent in each stage so far.
+    pub fn stage_times(&self) -> StageTimes {
+        self.times
     }
 
     /// The step the scene's rule allows in the current state (s).
@@ -301,7 +382,10 @@ impl Simulation {
 
     /// Runs stages 1-4 of [`Simulation::step`] at the current positions, so
     /// that [`Simulation::particles`] holds their densities (what a frame
-    /// shows). Does nothing when they are current already.
+    /// shows). Does nothing when they are current already. The lists are
+    /// always searched again here, skin or not: a run resumed from a
+    /// frame's checkpoint (which searches at restore) then takes exactly
+    /// the steps of the run that wrote it.
     pub fn refresh_density(&mut self) {
         if self.density_current {
             return;
@@ -310,11 +394,30 @@ impl Simulation {
         self.compute_density();
     }
 
+    /// True when the lists must be searched again before the next density:
+    /// always without a skin; with one, when they are stale or some
+    /// particle has moved [`neighbors::skin_travel`] since their search.
+    fn lists_expired(&self) -> bool {
+        if self.travel == 0.0 || self.lists_stale {
+            return true;
+        }
+        let limit = self.travel * self.travel;
+        self.particles
+            .position
+            .par_iter()
+            .zip(self.searched_at.par_iter())
+            .with_min_len(4096)
+            .any(|(x, x0)| (*x - *x0).length_squared() >= limit)
+    }
+
     /// Stages 1-3: sort, table, neighbour lists (counting the lookups when
     /// asked; the choice is made once per pass, not per lookup).
     fn search(&mut self) {
+        let mut clock = std::time::Instant::now();
         self.hash.sort(&mut self.particles);
+        lap(&mut clock, &mut self.times.sort);
         self.hash.build();
+        lap(&mut clock, &mut self.times.table);
         if self.counting {
             let counts = self
                 .neighbors
@@ -323,6 +426,12 @@ impl Simulation {
         } else {
             self.neighbors.rebuild(&self.hash, &self.particles.position);
         }
+        if self.travel > 0.0 {
+            self.searched_at.clone_from(&self.particles.position);
+        }
+        self.lists_stale = false;
+        self.searches += 1;
+        lap(&mut clock, &mut self.times.neighbors);
     }
 
     /// Makes stage 3 count every table lookup from now on (for
@@ -345,6 +454,7 @@ impl Simulation {
     }
 
     fn compute_density(&mut self) {
+        let clock = std::time::Instant::now();
         let p = &mut self.particles;
         match &self.physics {
             Physics::Course(f) => density::compute(
@@ -364,6 +474,7 @@ impl Simulation {
             ),
         }
         self.density_current = true;
+        self.times.density += clock.elapsed().as_secs_f64();
     }
 
     fn compute_forces(&mut self) {
@@ -422,6 +533,7 @@ impl Simulation {
             let keep: Vec<bool> = self.escaped.iter().map(|&e| !e).collect();
             self.particles.retain(&keep);
             self.removed += escaped as u64;
+            self.lists_stale = true;
         }
     }
 
@@ -463,6 +575,7 @@ impl Simulation {
     /// special states. Marks densities as stale.
     pub fn particles_mut(&mut self) -> &mut Particles {
         self.density_current = false;
+        self.lists_stale = true;
         &mut self.particles
     }
 

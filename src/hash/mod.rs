@@ -47,11 +47,15 @@ const SORT_CHUNK: usize = 1 << 14;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 pub enum CellSize {
     /// Cells of side `h`; neighbours lie in the 27 cells around a particle's.
-    #[default]
     #[serde(rename = "h")]
     H,
     /// Cells of side `2h`; neighbours lie in the 8 cells of the 2x2x2 block
-    /// on the side of the cell's centre where the particle is.
+    /// on the side of the cell's centre where the particle is. The default:
+    /// a cell holds about 8 times as many particles as one of side `h`, so
+    /// its lookups serve 8 times as many, and the blocked distance tests
+    /// fill their lanes; faster on every shipped scene (README,
+    /// "Performance").
+    #[default]
     #[serde(rename = "2h")]
     TwoH,
 }

@@ -33,6 +33,7 @@ pub struct SceneFile {
     pub spacing: Option<S<f64>>,
     pub lattice: Option<S<LatticeName>>,
     pub cell_size: Option<S<CellSize>>,
+    pub skin: Option<S<f64>>,
     pub frames: Option<S<i64>>,
     pub steps_per_frame: Option<S<i64>>,
     pub frame_interval: Option<S<f64>>,

@@ -297,6 +297,12 @@ pub struct Scene {
     pub lattice: Lattice,
     /// Cell side of the spatial hash, and so its stencil.
     pub cell_size: CellSize,
+    /// Neighbour-list skin, a fraction of `h` in `[0, 1]`: with `skin > 0`
+    /// the lists hold the pairs closer than `h (1 + skin)` and are kept
+    /// until some particle has moved `skin h / 2` since their search (and
+    /// at every frame); 0 searches every step.
+    #[serde(default)]
+    pub skin: f64,
     /// Output frames, frame 0 (the initial state) included.
     pub frames: u32,
     /// When frames are written.
@@ -308,6 +314,9 @@ pub struct Scene {
     /// The fluid bodies, in file order.
     pub bodies: Vec<Body>,
 }
+
+/// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]).
+pub const DEFAULT_SKIN: f64 = 0.0;
 
 /// The largest number of lattice steps per axis the `course` lattice may
 /// take: beyond it, `f32` accumulation drifts by a sizeable fraction of a
@@ -370,11 +379,12 @@ impl Scene {
         fill::fill(self).expect("a validated scene fills without error")
     }
 
-    /// The cells of this scene's spatial hash.
+    /// The cells of this scene's spatial hash, for the search radius
+    /// `h (1 + skin)`.
     pub fn cell_geometry(&self) -> CellGeometry {
         CellGeometry::new(
             0.5 * (self.domain.min + self.domain.max),
-            self.support_radius,
+            self.support_radius * (1.0 + self.skin),
             self.cell_size,
         )
     }
@@ -600,6 +610,7 @@ impl Validator<'_> {
             Some(LatticeName::Staggered) => Lattice::Staggered,
         };
         let cell_size = f.cell_size.map(|c| *c.get_ref()).unwrap_or_default();
+        let skin = self.in_closed("skin", f.skin, DEFAULT_SKIN, 0.0, 1.0)?;
         let frames = self.count("frames", f.frames, 120)?;
         let cadence = match (f.steps_per_frame, f.frame_interval) {
             (Some(steps), Some(interval)) => {
@@ -734,6 +745,7 @@ impl Validator<'_> {
             spacing,
             lattice,
             cell_size,
+            skin,
             frames,
             cadence,
             domain,

@@ -12,9 +12,10 @@ use glam::{DVec3, I64Vec3};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 use sparsph::Particles;
+use sparsph::bench::XorShift;
 use sparsph::hash::table::{HashFunction, MIN_CAPACITY, Probing, TableConfig};
 use sparsph::hash::{CellGeometry, CellSize, SpatialHash, morton};
-use sparsph::neighbors::{NeighborLists, within};
+use sparsph::neighbors::{NeighborLists, skin_travel, within};
 
 /// A directed pair of original particle indices (ids).
 type Pair = (u32, u32);
@@ -598,6 +599,80 @@ fn empty_and_single_particle_sets_have_no_pairs_and_an_empty_neighbourhood() {
             assert_eq!(
                 hash.table().capacity(),
                 least_capacity(points.len(), config.max_load)
+            );
+        }
+    }
+}
+
+/// The pairs closer than `h` after each of `points` moves `scale` times
+/// `skin_travel(h, skin)` (90-100 % of it, half of the points straight
+/// towards another point), that lists searched with radius `h (1 + skin)`
+/// before the move do not hold; and how many pairs closer than `h` the
+/// move made.
+fn pairs_missed_after_a_move(
+    points: &[DVec3],
+    h: f64,
+    skin: f64,
+    cell_size: CellSize,
+    scale: f64,
+    rng: &mut XorShift,
+) -> (Vec<Pair>, usize) {
+    let side = points.iter().fold(DVec3::ZERO, |m, &x| m.max(x));
+    let geometry = CellGeometry::new(0.5 * side, h * (1.0 + skin), cell_size);
+    let mut hash = SpatialHash::new(geometry, TableConfig::default());
+    let (_, searched) = hash_pairs(&mut hash, points);
+    let travel = skin_travel(h, skin) * scale;
+    let moved: Vec<DVec3> = points
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let length = travel * (0.9 + 0.1 * rng.unit()).min(1.0 - 1e-12);
+            let towards = points[(i * 7 + 1) % points.len()] - x;
+            let direction = if i % 2 == 0 && towards.length() > 0.0 {
+                towards.normalize()
+            } else {
+                DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5).normalize()
+            };
+            x + direction * length
+        })
+        .collect();
+    let listed: HashSet<Pair> = searched.iter().copied().collect();
+    let before: HashSet<Pair> = brute_force_pairs(points, h).into_iter().collect();
+    let after = brute_force_pairs(&moved, h);
+    let made = after.iter().filter(|p| !before.contains(p)).count();
+    let missed = after.into_iter().filter(|p| !listed.contains(p)).collect();
+    (missed, made)
+}
+
+/// Lists searched with radius `h (1 + skin)` and then kept while every
+/// particle moves up to `skin_travel` (the simulator's rule for
+/// `skin > 0`) hold every pair closer than `h` at the moved positions
+/// (brute force), for both cell sizes and several skins; moves of three
+/// times that distance do lose pairs, so the check can fail.
+#[test]
+fn lists_searched_with_a_skin_hold_every_pair_within_h_until_a_particle_travels_too_far() {
+    let h = 0.1;
+    let mut rng = XorShift::new(7);
+    let side = box_side(3000, h, 30.0);
+    let points: Vec<DVec3> = (0..3000)
+        .map(|_| DVec3::new(rng.unit(), rng.unit(), rng.unit()) * side)
+        .collect();
+    for skin in [0.05, 0.2, 0.5] {
+        for cell_size in CELL_SIZES {
+            let what = format!("skin {skin}, {cell_size:?}");
+            let (missed, made) =
+                pairs_missed_after_a_move(&points, h, skin, cell_size, 1.0, &mut rng);
+            assert!(made > 100, "{what}: the moves made only {made} new pairs");
+            assert!(
+                missed.is_empty(),
+                "{what}: {} pairs missed, e.g. {:?}",
+                missed.len(),
+                &missed[..missed.len().min(5)]
+            );
+            let (missed, _) = pairs_missed_after_a_move(&points, h, skin, cell_size, 3.0, &mut rng);
+            assert!(
+                !missed.is_empty(),
+                "{what}: moves of 3 times the travel lost no pair"
             );
         }
     }

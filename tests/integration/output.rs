@@ -70,16 +70,22 @@ fn pvd_lists_every_frame_with_its_time_and_each_frame_reads_back() {
 
 #[test]
 fn frames_are_byte_identical_on_one_and_two_threads() {
-    let scene =
-        Scene::built_in("drop", &["frames=3".into(), "steps_per_frame=150".into()]).unwrap();
-    let one = tempfile::tempdir().unwrap();
-    let two = tempfile::tempdir().unwrap();
-    run_with_threads(&scene, one.path(), 1);
-    run_with_threads(&scene, two.path(), 2);
-    for k in 0..3 {
-        let name = frame_file_name("drop", k);
-        let a = std::fs::read(one.path().join(&name)).unwrap();
-        let b = std::fs::read(two.path().join(&name)).unwrap();
-        assert!(a == b, "{name} differs between 1 and 2 threads");
+    // Searching every step, and keeping the lists with a skin.
+    for skin in ["skin=0", "skin=0.3"] {
+        let scene = Scene::built_in(
+            "drop",
+            &["frames=3".into(), "steps_per_frame=150".into(), skin.into()],
+        )
+        .unwrap();
+        let one = tempfile::tempdir().unwrap();
+        let two = tempfile::tempdir().unwrap();
+        run_with_threads(&scene, one.path(), 1);
+        run_with_threads(&scene, two.path(), 2);
+        for k in 0..3 {
+            let name = frame_file_name("drop", k);
+            let a = std::fs::read(one.path().join(&name)).unwrap();
+            let b = std::fs::read(two.path().join(&name)).unwrap();
+            assert!(a == b, "{skin}: {name} differs between 1 and 2 threads");
+        }
     }
 }

@@ -44,7 +44,61 @@ fn built_in_dam_break_has_course_count_and_mass() {
 
 #[test]
 fn dam_break_matches_the_course_fingerprint_at_frames_10_and_20() {
-    let scene = Scene::built_in("dam_break", &[]).unwrap();
+    dam_break_matches_the_course_fingerprint(&[]);
+}
+
+/// Lists kept with a skin change no pair the sums see, only the order of
+/// their terms. The course dam break is chaotic, so that order alone moves
+/// particles apart by frame 20 (cells of side `h` against `2h`, the same
+/// pairs in another order: median 9 mm, largest 8.5 cm): the skinned run
+/// must keep the fingerprint, stay that close to the run that searches
+/// every step, and search far less often.
+#[test]
+fn a_neighbour_list_skin_keeps_the_course_fingerprint_and_searches_less() {
+    let (plain, plain_searches) = dam_break_matches_the_course_fingerprint(&[]);
+    let (skinned, skinned_searches) = dam_break_matches_the_course_fingerprint(&["skin=0.25"]);
+    let (reordered, _) = dam_break_matches_the_course_fingerprint(&["cell_size=\"h\""]);
+    let by_id = |sim: &Simulation| {
+        let p = sim.particles();
+        let mut x = vec![DVec3::ZERO; p.len()];
+        for (&id, &xi) in p.id.iter().zip(&p.position) {
+            x[id as usize] = xi;
+        }
+        x
+    };
+    let median_gap = |a: &Simulation, b: &Simulation| {
+        let mut gaps: Vec<f64> = by_id(a)
+            .iter()
+            .zip(by_id(b))
+            .map(|(a, b)| a.distance(b))
+            .collect();
+        gaps.sort_by(f64::total_cmp);
+        gaps[gaps.len() / 2]
+    };
+    let skin_gap = median_gap(&plain, &skinned);
+    let order_gap = median_gap(&plain, &reordered);
+    eprintln!(
+        "skin 0.25: {skinned_searches} searches vs {plain_searches}; median position gap \
+         {skin_gap:.3e} m (reordering alone: {order_gap:.3e} m)"
+    );
+    assert!(
+        skin_gap < 2.0 * order_gap,
+        "median gap {skin_gap} m with the skin, {order_gap} m from reordering"
+    );
+    let com_gap = (plain.centre_of_mass() - skinned.centre_of_mass()).length();
+    assert!(com_gap < 1e-3, "centres of mass {com_gap} m apart");
+    assert!(
+        skinned_searches * 3 < plain_searches,
+        "{skinned_searches} searches with the skin vs {plain_searches}"
+    );
+}
+
+/// Runs the dam break with `overrides` through frames 10 and 20, checking
+/// the course fingerprint at each; returns the simulation at frame 20 and
+/// its neighbour searches.
+fn dam_break_matches_the_course_fingerprint(overrides: &[&str]) -> (Simulation, u64) {
+    let overrides: Vec<String> = overrides.iter().map(|o| o.to_string()).collect();
+    let scene = Scene::built_in("dam_break", &overrides).unwrap();
     let mut sim = Simulation::new(&scene);
     for row in course_fingerprint() {
         while sim.steps() < scene.frame_step(row.frame).unwrap() {
@@ -72,6 +126,8 @@ fn dam_break_matches_the_course_fingerprint_at_frames_10_and_20() {
             row.max_x
         );
     }
+    let searches = sim.searches();
+    (sim, searches)
 }
 
 /// A sphere of course-model fluid far from every wall.

@@ -70,7 +70,7 @@ fn hash_and_buffers_cost_the_same_in_a_10_m_and_a_10_km_domain() {
 
 #[test]
 fn domain_beyond_the_morton_range_is_refused_naming_axis_and_limit() {
-    let text = "h = 0.01\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, 30000.0, 1.0]\n\
+    let text = "h = 0.01\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, 60000.0, 1.0]\n\
                 [[body]]\nshape = \"sphere\"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\n";
     let err = Scene::parse(text, "huge.toml", "huge", &[])
         .unwrap_err()

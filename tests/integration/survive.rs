@@ -210,6 +210,41 @@ fn a_corrupt_newest_checkpoint_is_passed_over_for_an_older_one() {
     assert!(e.contains("dam_break_checkpoint_0006.bin"), "{e}");
 }
 
+/// With a neighbour-list skin the lists live across steps, but every
+/// frame searches afresh (and so does a restore), so a run resumed from a
+/// checkpoint writes the frames of the uninterrupted run byte for byte.
+#[test]
+fn a_run_with_a_neighbour_list_skin_resumes_to_byte_identical_frames() {
+    let scene = Scene::built_in(
+        "dam_break",
+        &[
+            "frames=7".into(),
+            "steps_per_frame=25".into(),
+            "skin=0.3".into(),
+        ],
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    run(&scene, dir.path(), &settings(2), |_, _| {}).unwrap();
+    let frame = |f: u32| std::fs::read(dir.path().join(frame_file_name("dam_break", f)));
+    let written: Vec<Vec<u8>> = (0..7).map(|f| frame(f).unwrap()).collect();
+    // Lose the newest checkpoint (frame 6) and the frames after frame 4.
+    let kept = checkpoint::list(dir.path(), "dam_break").unwrap();
+    assert_eq!(kept[0].0, 6);
+    std::fs::remove_file(&kept[0].1).unwrap();
+    for f in 5..7 {
+        std::fs::remove_file(dir.path().join(frame_file_name("dam_break", f))).unwrap();
+    }
+    let summary = resume(dir.path(), None, |_, _| {}).unwrap();
+    assert_eq!(summary.frames, 7);
+    for f in 5..7 {
+        assert!(
+            frame(f).unwrap() == written[f as usize],
+            "frame {f} differs from the uninterrupted run"
+        );
+    }
+}
+
 #[test]
 fn a_checkpoint_of_another_scene_is_refused_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
