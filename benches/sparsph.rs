@@ -1,7 +1,8 @@
 //! Consumes the sparsph library and produces criterion benchmarks of every
 //! pipeline stage (sort, table build, neighbours, density, forces, integrate,
-//! whole step) at 10^4 to 10^6 particles, dense and sparse, plus the thread
-//! and position-precision comparisons. `SPARSPH_BENCH_MAX_N` caps the size.
+//! whole step) at 10^4 to 10^6 particles, dense and sparse, plus the thread,
+//! position-precision and pair-symmetry comparisons. `SPARSPH_BENCH_MAX_N`
+//! caps the size.
 
 mod stages;
 
@@ -18,5 +19,6 @@ criterion::criterion_group! {
         stages::step::bench,
         stages::threads::bench,
         stages::position_precision::bench,
+        stages::pair_symmetry::bench,
 }
 criterion::criterion_main!(benches);

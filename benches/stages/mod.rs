@@ -7,6 +7,7 @@ pub mod density;
 pub mod forces;
 pub mod integrate;
 pub mod neighbors;
+pub mod pair_symmetry;
 pub mod position_precision;
 pub mod sort;
 pub mod step;

@@ -297,10 +297,11 @@ pub struct Scene {
     pub lattice: Lattice,
     /// Cell side of the spatial hash, and so its stencil.
     pub cell_size: CellSize,
-    /// Neighbour-list skin, a fraction of `h` in `[0, 1]`: with `skin > 0`
-    /// the lists hold the pairs closer than `h (1 + skin)` and are kept
-    /// until some particle has moved `skin h / 2` since their search (and
-    /// at every frame); 0 searches every step.
+    /// Neighbour-list skin, a fraction of `h` in `[0, 1]` ([`DEFAULT_SKIN`]
+    /// unless given): with `skin > 0` the lists hold the pairs closer than
+    /// `h (1 + skin)` and are kept until some particle has moved
+    /// `skin h / 2` since their search (and at every frame); 0 searches
+    /// every step.
     #[serde(default)]
     pub skin: f64,
     /// Output frames, frame 0 (the initial state) included.
@@ -315,8 +316,13 @@ pub struct Scene {
     pub bodies: Vec<Body>,
 }
 
-/// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]).
-pub const DEFAULT_SKIN: f64 = 0.0;
+/// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]):
+/// of 0, 0.1, 0.2 and 0.3 the fastest per step on average in slow flows
+/// (`wcsph` Martin & Moyce, the hydrostatic column: 1.6-1.8x against 0) and
+/// in the course dam break at 26 364 particles at 0.3 s (1.4x); 15 % slower
+/// than 0 at 213 616 particles at 0.3 s, where nearly every step searches
+/// anyway (README, "Measured figures").
+pub const DEFAULT_SKIN: f64 = 0.1;
 
 /// The largest number of lattice steps per axis the `course` lattice may
 /// take: beyond it, `f32` accumulation drifts by a sizeable fraction of a

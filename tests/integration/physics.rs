@@ -55,9 +55,9 @@ fn dam_break_matches_the_course_fingerprint_at_frames_10_and_20() {
 /// every step, and search far less often.
 #[test]
 fn a_neighbour_list_skin_keeps_the_course_fingerprint_and_searches_less() {
-    let (plain, plain_searches) = dam_break_matches_the_course_fingerprint(&[]);
+    let (plain, plain_searches) = dam_break_matches_the_course_fingerprint(&["skin=0"]);
     let (skinned, skinned_searches) = dam_break_matches_the_course_fingerprint(&["skin=0.25"]);
-    let (reordered, _) = dam_break_matches_the_course_fingerprint(&["cell_size=\"h\""]);
+    let (reordered, _) = dam_break_matches_the_course_fingerprint(&["skin=0", "cell_size=\"h\""]);
     let by_id = |sim: &Simulation| {
         let p = sim.particles();
         let mut x = vec![DVec3::ZERO; p.len()];

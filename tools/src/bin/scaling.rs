@@ -29,6 +29,11 @@ struct Args {
     /// Largest particle count to run (about).
     #[arg(long, default_value_t = 4_000_000)]
     max_particles: usize,
+    /// Neighbour-list skin of every scene (a fraction of `h`). The default
+    /// 0 searches every step, so each timed step costs the whole pipeline;
+    /// with a skin the median shows the steps that reuse the lists.
+    #[arg(long, default_value_t = 0.0)]
+    skin: f64,
 }
 
 /// Support radii of the dense runs (the dam break holds about
@@ -72,13 +77,14 @@ fn main() -> anyhow::Result<()> {
         if expected > args.max_particles as f64 * 1.2 {
             continue;
         }
-        let scene = Scene::built_in("dam_break", &[format!("h={h}")])?;
+        let skin = format!("skin={}", args.skin);
+        let scene = Scene::built_in("dam_break", &[format!("h={h}"), skin.clone()])?;
         let r = bench_steps(&scene, 2, args.steps, false);
         record("dense", r, &mut rows, &mut report)?;
         // The same count in 64 droplets of the rain scene.
         let per = expected / 64.0;
         let radius = (3.0 * per / (4.0 * std::f64::consts::PI)).cbrt() * spacing;
-        let scene = Scene::parse(&rain(radius), "rain scaling scene", "rain_scaling", &[])?;
+        let scene = Scene::parse(&rain(radius), "rain scaling scene", "rain_scaling", &[skin])?;
         let r = bench_steps(&scene, 2, args.steps, false);
         record("sparse", r, &mut rows, &mut report)?;
     }
