@@ -1,8 +1,8 @@
 //! Consumes the sparsph library and produces criterion benchmarks of every
 //! pipeline stage (sort, table build, neighbours, density, forces, integrate,
 //! whole step) at 10^4 to 10^6 particles, dense and sparse, plus the thread,
-//! position-precision and pair-symmetry comparisons. `SPARSPH_BENCH_MAX_N`
-//! caps the size.
+//! position-precision, pair-symmetry and particle-order comparisons.
+//! `SPARSPH_BENCH_MAX_N` caps the size.
 
 mod stages;
 
@@ -20,5 +20,6 @@ criterion::criterion_group! {
         stages::threads::bench,
         stages::position_precision::bench,
         stages::pair_symmetry::bench,
+        stages::particle_order::bench,
 }
 criterion::criterion_main!(benches);

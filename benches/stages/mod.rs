@@ -8,6 +8,7 @@ pub mod forces;
 pub mod integrate;
 pub mod neighbors;
 pub mod pair_symmetry;
+pub mod particle_order;
 pub mod position_precision;
 pub mod sort;
 pub mod step;
