@@ -330,6 +330,23 @@ impl Fixture {
     }
 }
 
+/// Neighbour lists in plain compressed sparse row form, for the benches
+/// that rearrange them: `indices[offsets[i]..offsets[i + 1]]` for particle
+/// `i`.
+pub struct Csr {
+    /// One more than the particles, from 0.
+    pub offsets: Vec<u32>,
+    /// The neighbours, list after list.
+    pub indices: Vec<u32>,
+}
+
+impl Csr {
+    /// The index range of particle `i`'s list.
+    pub fn of(&self, i: usize) -> std::ops::Range<usize> {
+        self.offsets[i] as usize..self.offsets[i + 1] as usize
+    }
+}
+
 static FIXTURES: Mutex<Vec<&'static Fixture>> = Mutex::new(Vec::new());
 
 /// The fixture of `dist` at `n` particles, built on first use and kept for

@@ -13,19 +13,7 @@ use rayon::prelude::*;
 use sparsph::forces::{self, CourseForce, ForceInput};
 use sparsph::neighbors::NeighborLists;
 
-use super::{Dist, MID_SIZE, capped, fixture, tune};
-
-/// Lists in compressed sparse row form: `indices[offsets[i]..offsets[i + 1]]`.
-struct Csr {
-    offsets: Vec<u32>,
-    indices: Vec<u32>,
-}
-
-impl Csr {
-    fn of(&self, i: usize) -> std::ops::Range<usize> {
-        self.offsets[i] as usize..self.offsets[i + 1] as usize
-    }
-}
+use super::{Csr, Dist, MID_SIZE, capped, fixture, tune};
 
 /// The half lists (`j > i`) of `lists`, and for the full lists the slot of
 /// each directed pair's half pair with its sign: `(slot << 1) | (j < i)`.

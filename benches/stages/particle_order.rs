@@ -11,13 +11,7 @@ use rayon::prelude::*;
 use sparsph::hash::order;
 use sparsph::neighbors::{CHUNK, NeighborLists};
 
-use super::{Dist, fixture, sizes, tune};
-
-/// Lists in compressed sparse row form: `indices[offsets[i]..offsets[i + 1]]`.
-struct Csr {
-    offsets: Vec<u32>,
-    indices: Vec<u32>,
-}
+use super::{Csr, Dist, fixture, sizes, tune};
 
 /// The lists of `lists` for the particles relabelled by `order` (new index
 /// `a` is old index `order[a]`), each list in its original order.
@@ -47,8 +41,7 @@ fn density(csr: &Csr, x: &[DVec3], h2: f32, scale: f32, out: &mut [f32]) {
                 let i = c * CHUNK + k;
                 let xi = x[i];
                 let mut sum = h2 * h2 * h2;
-                let list = &csr.indices[csr.offsets[i] as usize..csr.offsets[i + 1] as usize];
-                for &j in list {
+                for &j in &csr.indices[csr.of(i)] {
                     let z = h2 - (xi - x[j as usize]).as_vec3().length_squared();
                     sum += z * z * z;
                 }
