@@ -155,6 +155,13 @@ pub struct NeighborReport {
     pub min_step_s: f64,
     /// Timed steps.
     pub steps: usize,
+    /// Median of each part of the timed steps (s): the sort by cell, the
+    /// table, the lists.
+    pub sort_s: f64,
+    /// See `sort_s`.
+    pub table_s: f64,
+    /// See `sort_s`.
+    pub lists_s: f64,
     /// Directed pairs with `r < radius` on the undisplaced points.
     pub pairs: usize,
     /// Directed pairs after the last displacement.
@@ -263,16 +270,30 @@ pub fn bench_neighbors(
     let pairs = lists.pair_count();
     let mut rng = XorShift::new(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
     let mut times = Vec::new();
+    let mut parts = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..steps.max(1) {
         for x in &mut particles.position {
             *x += DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * (0.1 * radius);
         }
         let t = Instant::now();
         hash.sort(&mut particles);
+        let sorted = t.elapsed().as_secs_f64();
         hash.build();
+        let built = t.elapsed().as_secs_f64();
         lists.rebuild(&hash, &particles.position);
-        times.push(t.elapsed().as_secs_f64());
+        let total = t.elapsed().as_secs_f64();
+        times.push(total);
+        for (part, time) in parts
+            .iter_mut()
+            .zip([sorted, built - sorted, total - built])
+        {
+            part.push(time);
+        }
     }
+    for part in &mut parts {
+        part.sort_by(f64::total_cmp);
+    }
+    let [sort_s, table_s, lists_s] = parts.map(|p| p[p.len() / 2]);
     times.sort_by(f64::total_cmp);
     let bytes = hash.allocated_bytes() + lists.allocated_bytes() + n * size_of::<DVec3>();
     NeighborReport {
@@ -284,6 +305,9 @@ pub fn bench_neighbors(
         step_s: times[times.len() / 2],
         min_step_s: times[0],
         steps: times.len(),
+        sort_s,
+        table_s,
+        lists_s,
         pairs,
         pairs_displaced: lists.pair_count(),
         bytes_per_point: bytes as f64 / n.max(1) as f64,

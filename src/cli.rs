@@ -222,6 +222,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     .map(|b| format!(", {b:.0} B/point peak RSS"))
                     .unwrap_or_default()
             );
+            println!(
+                "step parts (s, medians): sort {:.4}, table {:.4}, lists {:.4}",
+                report.sort_s, report.table_s, report.lists_s
+            );
             println!("{}", serde_json::to_string(&report)?);
             Ok(())
         }

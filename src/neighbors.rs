@@ -320,23 +320,6 @@ const MIN_OCCUPANCY: usize = 4;
 /// of [`within`].
 const BAND: f64 = 1e-4;
 
-/// For each axis and offset `-1, 0, 1` on it, the stencil cells (bits of a
-/// 27-bit mask, bit `s` for `OFFSETS[s]`) with that offset on that axis.
-const AXIS_CELLS: [[u32; 3]; 3] = {
-    let mut m = [[0u32; 3]; 3];
-    let mut s = 0;
-    while s < 27 {
-        let o = [s % 3, (s / 3) % 3, s / 9];
-        let mut a = 0;
-        while a < 3 {
-            m[a][o[a]] |= 1 << s;
-            a += 1;
-        }
-        s += 1;
-    }
-    m
-};
-
 /// For each 4-bit lane mask, its set lanes in increasing order (the rest
 /// zero) and their number, so that a block's accepted candidates are
 /// written with one store.
@@ -486,18 +469,32 @@ impl<'a> Pass<'a> {
     #[inline]
     fn reachable(&self, i: usize) -> u32 {
         let geometry = &self.hash.geometry;
-        let mut mask = (1u32 << 27) - 1;
-        if geometry.cell_size == CellSize::TwoH {
-            let s = geometry.scaled(self.positions[i]);
-            for a in 0..3 {
-                mask &= if s[a] - floor(s[a]) >= 0.5 {
-                    AXIS_CELLS[a][1] | AXIS_CELLS[a][2]
-                } else {
-                    AXIS_CELLS[a][0] | AXIS_CELLS[a][1]
-                };
-            }
-        }
         let f = [self.local.x[i], self.local.y[i], self.local.z[i]].map(f64::from);
+        if geometry.cell_size == CellSize::TwoH {
+            // Per axis, the other cell of the block (offset +1 in the upper
+            // half, -1 in the lower) and the squared gap to it; the 8 cells
+            // of the block are the own cell moved to it on some axes.
+            let s = geometry.scaled(self.positions[i]);
+            let mut step = [0i32; 3];
+            let mut gap = [0.0f64; 3];
+            for a in 0..3 {
+                let upper = s[a] - floor(s[a]) >= 0.5;
+                step[a] = if upper { 1 } else { -1 } * [1, 3, 9][a];
+                gap[a] = if upper { 1.0 - f[a] } else { f[a] }.powi(2);
+            }
+            let mut mask = 1u32 << 13;
+            for moved in 1..8usize {
+                let (mut cell, mut g) = (13i32, 0.0);
+                for a in 0..3 {
+                    if moved & (1 << a) != 0 {
+                        cell += step[a];
+                        g += gap[a];
+                    }
+                }
+                mask |= ((g < self.prune) as u32) << cell;
+            }
+            return mask;
+        }
         // Squared gap to the box of the cell at offset -1, 0, 1 per axis.
         let gap = |a: usize| [f[a] * f[a], 0.0, (1.0 - f[a]) * (1.0 - f[a])];
         let (gx, gy, gz) = (gap(0), gap(1), gap(2));
@@ -510,7 +507,7 @@ impl<'a> Pass<'a> {
                 }
             }
         }
-        mask & near
+        near
     }
 
     /// Appends to `out[len..]` the neighbours of particle `i` in the stencil

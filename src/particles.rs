@@ -90,8 +90,13 @@ impl Particles {
             order: &[u32],
             buffer: &mut Vec<T>,
         ) {
-            buffer.clear();
-            buffer.resize(order.len(), T::default());
+            // Every element is written by the gather below, so a buffer of
+            // the right length (the field swapped out last time) is used as
+            // it is: filling it first would be a sequential pass over it.
+            if buffer.len() != order.len() {
+                buffer.clear();
+                buffer.resize(order.len(), T::default());
+            }
             let source = &field[..];
             buffer
                 .par_chunks_mut(PERMUTE_CHUNK)

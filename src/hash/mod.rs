@@ -211,15 +211,17 @@ impl SpatialHash {
                 let mut inside = true;
                 let mut moved = Vec::new();
                 for (i, (k, &x)) in keys.iter_mut().zip(positions).enumerate() {
-                    let key = geometry.key_of(x);
+                    // `CellGeometry::key_of`, with the cell computed once
+                    // for the key and for the range check.
+                    let cell = geometry.cell_of(x);
+                    let clamped = cell.clamp(I64Vec3::splat(lo), I64Vec3::splat(hi));
+                    inside &= x.is_finite() && clamped == cell;
+                    let key = morton::encode_unchecked(clamped);
+                    debug_assert_eq!(key, geometry.key_of(x));
                     if previous && key != *k {
                         moved.push((c * SORT_CHUNK + i) as u32);
                     }
                     *k = key;
-                    let cell = geometry.cell_of(x);
-                    inside &= x.is_finite()
-                        && cell.cmpge(I64Vec3::splat(lo)).all()
-                        && cell.cmple(I64Vec3::splat(hi)).all();
                 }
                 (inside, moved)
             })
