@@ -8,8 +8,8 @@ use rayon::prelude::*;
 use crate::density;
 use crate::error::{Error, Result};
 use crate::forces::{self, CourseForce, ForceInput, WcsphForce};
-use crate::hash::SpatialHash;
 use crate::hash::stats::{LookupCounts, Stats};
+use crate::hash::{CellGeometry, SpatialHash};
 use crate::integrate;
 use crate::integrate::Walls;
 use crate::kernel::{CourseKernel, WendlandKernel};
@@ -118,6 +118,55 @@ fn lap(start: &mut std::time::Instant, total: &mut f64) {
     *start = now;
 }
 
+/// The neighbour-list skin of a simulation ([`Scene::skin`]): lists
+/// searched with radius `h (1 + skin)` serve until some particle has moved
+/// `travel` since their search. When the lists of [`SHORT_LISTS`] searches
+/// in a row served a single step each (the flow is too fast for the skin to
+/// save searches), the skin is dropped: the hash moves to cells for radius
+/// `h` and every step searches, as with `skin = 0`, until the next frame
+/// takes it up again. Frames are where a resumed run starts, so the choice
+/// never depends on anything before the last frame.
+#[derive(Clone, Debug)]
+struct Skin {
+    /// How far a particle may move before the lists expire (m,
+    /// [`neighbors::skin_travel`]); 0 without a skin.
+    travel: f64,
+    /// Cells for the search radius `h (1 + skin)`, and for `h`.
+    with: CellGeometry,
+    without: CellGeometry,
+    /// False while the skin is dropped.
+    active: bool,
+    /// Steps the current lists have served.
+    served: u64,
+    /// Searches in a row whose lists served a single step.
+    short: u32,
+    /// Positions at the last search (kept only while the skin is active).
+    searched_at: Vec<DVec3>,
+}
+
+/// Searches in a row whose lists each served one step after which the skin
+/// is dropped (see [`Skin`]): at 26 364 particles in the moving dam break
+/// the lists serve two steps on average and the skin still pays 1.3x, while
+/// at 213 616 they serve 1.1 and it costs 19 %.
+const SHORT_LISTS: u32 = 4;
+
+impl Skin {
+    /// True when the lists must be searched again before the next density:
+    /// always without an active skin; with one, when `stale` or some
+    /// particle of `positions` has moved `travel` since their search.
+    fn expired(&self, positions: &[DVec3], stale: bool) -> bool {
+        if !self.active || self.travel == 0.0 || stale {
+            return true;
+        }
+        let limit = self.travel * self.travel;
+        positions
+            .par_iter()
+            .zip(self.searched_at.par_iter())
+            .with_min_len(4096)
+            .any(|(x, x0)| (*x - *x0).length_squared() >= limit)
+    }
+}
+
 /// The complete state of a simulation between two steps, everything a
 /// checkpoint needs to continue exactly: the particles in their current
 /// order and the clock. The hash, the lists and the densities are derived
@@ -167,12 +216,8 @@ pub struct Simulation {
     counting: bool,
     lookups: Option<LookupCounts>,
     times: StageTimes,
-    /// How far a particle may move before the lists expire (m,
-    /// [`neighbors::skin_travel`]), 0 without a skin ([`Scene::skin`]):
-    /// lists hold the pairs closer than `h (1 + skin)`.
-    travel: f64,
-    /// Positions at the last search (only kept when `skin > 0`).
-    searched_at: Vec<DVec3>,
+    /// The neighbour-list skin and whether it is in use.
+    skin: Skin,
     /// True when the lists no longer index the particles (some were
     /// removed, or the state was changed from outside).
     lists_stale: bool,
@@ -285,8 +330,19 @@ impl Simulation {
             counting: false,
             lookups: None,
             times: StageTimes::default(),
-            travel: neighbors::skin_travel(scene.support_radius, scene.skin),
-            searched_at: Vec::new(),
+            skin: Skin {
+                travel: neighbors::skin_travel(scene.support_radius, scene.skin),
+                with: scene.cell_geometry(),
+                without: CellGeometry::new(
+                    scene.cell_geometry().anchor,
+                    scene.support_radius,
+                    scene.cell_size,
+                ),
+                active: true,
+                served: 0,
+                short: 0,
+                searched_at: Vec::new(),
+            },
             lists_stale: true,
             searches: 0,
         }
@@ -324,7 +380,8 @@ impl Simulation {
     /// when the lists have expired (some particle moved half the skin since
     /// their search, or particles were removed) and at every frame; in
     /// between, the particles keep their order and the density and force
-    /// sums skip the listed pairs that are not closer than `h`.
+    /// sums skip the listed pairs that are not closer than `h`. A skin that
+    /// saves no searches is dropped until the next frame (see `Skin`).
     ///
     /// Stages 1-4 are skipped when a frame already ran them at these
     /// positions ([`Simulation::refresh_density`]). The step length follows
@@ -337,11 +394,23 @@ impl Simulation {
     /// pass time `limit` (s); a step that reaches it ends exactly on it.
     pub fn step_until(&mut self, limit: f64) {
         if !self.density_current {
-            if self.lists_expired() {
+            if self
+                .skin
+                .expired(&self.particles.position, self.lists_stale)
+            {
+                let skin = &mut self.skin;
+                if skin.active && skin.travel > 0.0 && !self.lists_stale {
+                    skin.short = if skin.served <= 1 { skin.short + 1 } else { 0 };
+                    if skin.short >= SHORT_LISTS {
+                        skin.active = false;
+                        self.hash.set_geometry(skin.without);
+                    }
+                }
                 self.search();
             }
             self.compute_density();
         }
+        self.skin.served += 1;
         let mut clock = std::time::Instant::now();
         self.compute_forces();
         lap(&mut clock, &mut self.times.forces);
@@ -390,24 +459,13 @@ impl Simulation {
         if self.density_current {
             return;
         }
+        self.skin.short = 0;
+        if !self.skin.active {
+            self.skin.active = true;
+            self.hash.set_geometry(self.skin.with);
+        }
         self.search();
         self.compute_density();
-    }
-
-    /// True when the lists must be searched again before the next density:
-    /// always without a skin; with one, when they are stale or some
-    /// particle has moved [`neighbors::skin_travel`] since their search.
-    fn lists_expired(&self) -> bool {
-        if self.travel == 0.0 || self.lists_stale {
-            return true;
-        }
-        let limit = self.travel * self.travel;
-        self.particles
-            .position
-            .par_iter()
-            .zip(self.searched_at.par_iter())
-            .with_min_len(4096)
-            .any(|(x, x0)| (*x - *x0).length_squared() >= limit)
     }
 
     /// Stages 1-3: sort, table, neighbour lists (counting the lookups when
@@ -426,9 +484,10 @@ impl Simulation {
         } else {
             self.neighbors.rebuild(&self.hash, &self.particles.position);
         }
-        if self.travel > 0.0 {
-            self.searched_at.clone_from(&self.particles.position);
+        if self.skin.active && self.skin.travel > 0.0 {
+            self.skin.searched_at.clone_from(&self.particles.position);
         }
+        self.skin.served = 0;
         self.lists_stale = false;
         self.searches += 1;
         lap(&mut clock, &mut self.times.neighbors);
@@ -668,5 +727,6 @@ impl Simulation {
             + self.neighbors.allocated_bytes()
             + self.escaped.capacity() * size_of::<bool>()
             + self.pressure_terms.capacity() * size_of::<f32>()
+            + self.skin.searched_at.capacity() * size_of::<DVec3>()
     }
 }

@@ -269,6 +269,16 @@ impl SpatialHash {
         self.table.rebuild(self.cells.len(), entries);
     }
 
+    /// Moves the hash to other cells (another search radius or cell
+    /// size). The next [`SpatialHash::sort`] computes every key afresh and
+    /// sorts them all.
+    pub fn set_geometry(&mut self, geometry: CellGeometry) {
+        if geometry != self.geometry {
+            self.geometry = geometry;
+            self.keys.clear();
+        }
+    }
+
     /// Cell key of every particle, in particle order (sorted).
     pub fn keys(&self) -> &[u64] {
         &self.keys

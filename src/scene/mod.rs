@@ -301,7 +301,8 @@ pub struct Scene {
     /// unless given): with `skin > 0` the lists hold the pairs closer than
     /// `h (1 + skin)` and are kept until some particle has moved
     /// `skin h / 2` since their search (and at every frame); 0 searches
-    /// every step.
+    /// every step. A skin too thin for the flow is dropped until the next
+    /// frame (`Simulation::step`).
     #[serde(default)]
     pub skin: f64,
     /// Output frames, frame 0 (the initial state) included.
@@ -317,12 +318,13 @@ pub struct Scene {
 }
 
 /// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]):
-/// of 0, 0.1, 0.2 and 0.3 the fastest per step on average in slow flows
-/// (`wcsph` Martin & Moyce, the hydrostatic column: 1.6-1.8x against 0) and
-/// in the course dam break at 26 364 particles at 0.3 s (1.4x); 15 % slower
-/// than 0 at 213 616 particles at 0.3 s, where nearly every step searches
-/// anyway (README, "Measured figures").
-pub const DEFAULT_SKIN: f64 = 0.1;
+/// of 0, 0.05, 0.08, 0.1 and 0.2 the fastest on most scenes measured (the
+/// course dam break from rest, `wcsph` Martin & Moyce; 0.1 was slightly
+/// faster on the moving dam break and the hydrostatic column), and below
+/// 0.088, where the course lattice's second shell (`sqrt 2` spacings =
+/// `1.088 h`) would enter the lists and triple them (README, "Measured
+/// figures").
+pub const DEFAULT_SKIN: f64 = 0.08;
 
 /// The largest number of lattice steps per axis the `course` lattice may
 /// take: beyond it, `f32` accumulation drifts by a sizeable fraction of a

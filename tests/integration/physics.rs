@@ -93,6 +93,32 @@ fn a_neighbour_list_skin_keeps_the_course_fingerprint_and_searches_less() {
     );
 }
 
+/// A skin too thin for the flow (the lists of each search serve one step)
+/// is dropped: every step then searches, in cells for `h`, as with
+/// `skin = 0`, and the densities are those of exact lists. A frame takes
+/// the skin up again, for one more try.
+#[test]
+fn a_skin_that_saves_no_search_is_dropped() {
+    let scene = Scene::built_in("dam_break", &["skin=0.001".into()]).unwrap();
+    let mut sim = Simulation::new(&scene);
+    for _ in 0..300 {
+        sim.step();
+    }
+    let side = |sim: &Simulation| sim.hash().geometry.cell_side;
+    let plain = Scene::built_in("dam_break", &["skin=0".into()])
+        .unwrap()
+        .cell_geometry()
+        .cell_side;
+    assert_eq!(side(&sim), plain, "the skin was not dropped");
+    let before = sim.searches();
+    for _ in 0..50 {
+        sim.step();
+    }
+    assert_eq!(sim.searches() - before, 50, "every step searches");
+    sim.refresh_density();
+    assert!(side(&sim) > plain, "a frame takes the skin up again");
+}
+
 /// Runs the dam break with `overrides` through frames 10 and 20, checking
 /// the course fingerprint at each; returns the simulation at frame 20 and
 /// its neighbour searches.

@@ -215,13 +215,17 @@ fn a_corrupt_newest_checkpoint_is_passed_over_for_an_older_one() {
 /// checkpoint writes the frames of the uninterrupted run byte for byte.
 #[test]
 fn a_run_with_a_neighbour_list_skin_resumes_to_byte_identical_frames() {
+    // A skin that saves searches, and one too thin for the flow, which is
+    // dropped within each frame (`a_skin_that_saves_no_search_is_dropped`).
+    for skin in ["skin=0.3", "skin=0.001"] {
+        resumes_to_byte_identical_frames(skin);
+    }
+}
+
+fn resumes_to_byte_identical_frames(skin: &str) {
     let scene = Scene::built_in(
         "dam_break",
-        &[
-            "frames=7".into(),
-            "steps_per_frame=25".into(),
-            "skin=0.3".into(),
-        ],
+        &["frames=7".into(), "steps_per_frame=25".into(), skin.into()],
     )
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -240,7 +244,7 @@ fn a_run_with_a_neighbour_list_skin_resumes_to_byte_identical_frames() {
     for f in 5..7 {
         assert!(
             frame(f).unwrap() == written[f as usize],
-            "frame {f} differs from the uninterrupted run"
+            "{skin}: frame {f} differs from the uninterrupted run"
         );
     }
 }
