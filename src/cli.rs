@@ -331,8 +331,8 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         String::new()
     };
     println!(
-        "{}: {} particles{removed}, {} steps, {} frames in {:.2} s wall ({:.2} s stepping), \
-         {:.3e} particle-steps/s, {} threads -> {}",
+        "{}: {} particles{removed}, {} steps ({} neighbour searches), {} frames in {:.2} s \
+         wall ({:.2} s stepping), {:.3e} particle-steps/s, {} threads -> {}",
         summary
             .pvd
             .file_stem()
@@ -340,6 +340,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
             .unwrap_or_default(),
         summary.initial_particles,
         summary.steps,
+        summary.searches,
         summary.frames,
         summary.wall.as_secs_f64(),
         summary.stepping.as_secs_f64(),

@@ -23,6 +23,9 @@ pub struct RunSummary {
     pub particles: usize,
     /// Steps taken.
     pub steps: u64,
+    /// Neighbour searches of this run (sort, table, lists): one per step and
+    /// frame without a skin, fewer with one.
+    pub searches: u64,
     /// Frames written.
     pub frames: u32,
     /// Particles removed through open sides.
@@ -231,6 +234,7 @@ fn drive(
     mut on_frame: impl FnMut(u32, &Simulation),
 ) -> Result<RunSummary> {
     let initial_particles = sim.particles().len();
+    let searches = sim.searches();
     let mut stepping = Duration::ZERO;
     let mut particle_steps = 0u64;
     for frame in first..scene.frames {
@@ -265,6 +269,7 @@ fn drive(
         initial_particles,
         particles: sim.particles().len(),
         steps: sim.steps(),
+        searches: sim.searches() - searches,
         frames: scene.frames,
         removed: sim.removed(),
         wall: started.elapsed(),

@@ -394,10 +394,13 @@ impl Simulation {
     /// pass time `limit` (s); a step that reaches it ends exactly on it.
     pub fn step_until(&mut self, limit: f64) {
         if !self.density_current {
-            if self
+            let clock = std::time::Instant::now();
+            let expired = self
                 .skin
-                .expired(&self.particles.position, self.lists_stale)
-            {
+                .expired(&self.particles.position, self.lists_stale);
+            // Deciding whether to search is part of the neighbour stage.
+            self.times.neighbors += clock.elapsed().as_secs_f64();
+            if expired {
                 let skin = &mut self.skin;
                 if skin.active && skin.travel > 0.0 && !self.lists_stale {
                     skin.short = if skin.served <= 1 { skin.short + 1 } else { 0 };

@@ -206,6 +206,14 @@ fn short_dam_break_run_writes_three_frames_a_series_and_one_summary_line() {
     assert!(summary.contains("3 frames"), "{summary}");
     // Frame k comes after 1 + 5 k steps: frame 2 after 11.
     assert!(summary.contains("11 steps"), "{summary}");
+    // At most one search per step and per frame (the skin saves some).
+    let searches: u64 = summary
+        .split(" neighbour searches")
+        .next()
+        .and_then(|s| s.rsplit('(').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no search count: {summary}"));
+    assert!((1..=11 + 3).contains(&searches), "{summary}");
     assert!(summary.contains("2 threads"), "{summary}");
     assert!(summary.contains("dam_break.pvd"), "{summary}");
 }
