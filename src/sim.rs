@@ -131,8 +131,9 @@ struct Skin {
     /// How far a particle may move before the lists expire (m,
     /// [`neighbors::skin_travel`]); 0 without a skin.
     travel: f64,
-    /// Cells for the search radius `h (1 + skin)`, and for `h`.
+    /// Cells for the search radius `h (1 + skin)`: the scene's.
     with: CellGeometry,
+    /// Cells for the search radius `h`, while the skin is dropped.
     without: CellGeometry,
     /// False while the skin is dropped.
     active: bool,
