@@ -718,31 +718,26 @@ impl NeighborLists {
         // Blocks of LANES candidates pay off when cells hold several
         // particles; in sparse ones most lanes would be padding.
         let dense = hash.cells().len() * MIN_OCCUPANCY <= n;
-        let recorders: Vec<R> = if hash.keys_are_cells() && dense {
+        let blocked = hash.keys_are_cells() && dense;
+        if blocked {
             self.local.fill(hash, positions);
-            let pass = Pass::new(hash, positions, &self.local);
+        }
+        let pass = blocked.then(|| Pass::new(hash, positions, &self.local));
+        let recorders: Vec<R> =
             self.chunks
                 .par_iter_mut()
                 .enumerate()
                 .map(|(c, list)| {
                     let mut recorder = R::default();
                     let range = c * CHUNK..((c + 1) * CHUNK).min(n);
-                    SCRATCH.with_borrow_mut(|out| pass.chunk(range, list, out, &mut recorder));
+                    match &pass {
+                        Some(pass) => SCRATCH
+                            .with_borrow_mut(|out| pass.chunk(range, list, out, &mut recorder)),
+                        None => exact_chunk(hash, positions, range, list, &mut recorder),
+                    }
                     recorder
                 })
-                .collect()
-        } else {
-            self.chunks
-                .par_iter_mut()
-                .enumerate()
-                .map(|(c, list)| {
-                    let mut recorder = R::default();
-                    let range = c * CHUNK..((c + 1) * CHUNK).min(n);
-                    exact_chunk(hash, positions, range, list, &mut recorder);
-                    recorder
-                })
-                .collect()
-        };
+                .collect();
         // Merged in task order, so the totals do not depend on the threads.
         recorders.into_iter().fold(R::default(), |mut all, r| {
             all.merge(r);

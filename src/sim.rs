@@ -152,6 +152,18 @@ struct Skin {
 const SHORT_LISTS: u32 = 4;
 
 impl Skin {
+    /// Called before each search the skin asked for (`stale`: because
+    /// particles were removed): counts the searches in a row whose lists
+    /// served a single step, and is true when there have been
+    /// [`SHORT_LISTS`] of them, so the skin should be dropped.
+    fn saves_nothing(&mut self, stale: bool) -> bool {
+        if !self.active || self.travel == 0.0 || stale {
+            return false;
+        }
+        self.short = if self.served <= 1 { self.short + 1 } else { 0 };
+        self.short >= SHORT_LISTS
+    }
+
     /// True when the lists must be searched again before the next density:
     /// always without an active skin; with one, when `stale` or some
     /// particle of `positions` has moved `travel` since their search.
@@ -402,13 +414,9 @@ impl Simulation {
             // Deciding whether to search is part of the neighbour stage.
             self.times.neighbors += clock.elapsed().as_secs_f64();
             if expired {
-                let skin = &mut self.skin;
-                if skin.active && skin.travel > 0.0 && !self.lists_stale {
-                    skin.short = if skin.served <= 1 { skin.short + 1 } else { 0 };
-                    if skin.short >= SHORT_LISTS {
-                        skin.active = false;
-                        self.hash.set_geometry(skin.without);
-                    }
+                if self.skin.saves_nothing(self.lists_stale) {
+                    self.skin.active = false;
+                    self.hash.set_geometry(self.skin.without);
                 }
                 self.search();
             }
