@@ -297,12 +297,16 @@ pub fn skin_travel(h: f64, skin: f64) -> f64 {
 /// that the distance tests of a block compile to vector instructions.
 const LANES: usize = 4;
 
-/// A cell is skipped when the distance from the particle to its box, in
-/// cell units, is at least `radius / cell_side * (1 + PRUNE_SLACK)`. Every
-/// pair the `f32` test of [`within`] accepts is closer than
-/// `radius * (1 + 3e-7)`, and cell coordinates (of magnitude below `2^21`)
-/// round by less than `1e-9` cells, both far below the slack, so a skipped
-/// cell never holds a neighbour and the lists are those of the full stencil.
+/// A cell is skipped when the distance from the particle to the box of the
+/// cell's particles, in cell units, is at least `radius / cell_side * (1 +
+/// PRUNE_SLACK)`. Every pair the `f32` test of [`within`] accepts is closer
+/// than `radius * (1 + 3e-7)`; cell-local coordinates are the `f32`
+/// roundings of the exact ones (error below `1e-7` cells, for coordinates
+/// of magnitude below `2^21` cells), and the box and the gap to it are
+/// computed from them in `f32` (a few more roundings of values below 3), so
+/// the computed gap exceeds the true one by less than `1e-6` cells, far
+/// below the slack: a skipped cell never holds a neighbour, and the lists
+/// are those of the full stencil.
 const PRUNE_SLACK: f64 = 1e-5;
 
 /// Particles per occupied cell, on average, from which the lists are built
@@ -380,6 +384,162 @@ impl Local {
     }
 }
 
+/// Vectors of [`LANES`] stencil cells that cover the 27.
+const STENCIL_BLOCKS: usize = 27usize.div_ceil(LANES);
+
+/// The boxes of the particles of the 27 cells around one cell, per axis,
+/// in the home cell's units (the stencil offset added), in stencil order; an
+/// empty cell (and the padding after the 27th) has the empty box from
+/// `+inf` to `-inf`, which no reach meets.
+struct StencilBoxes {
+    /// Cell whose stencil this is.
+    key: Option<u64>,
+    lo: [[f32; LANES * STENCIL_BLOCKS]; 3],
+    hi: [[f32; LANES * STENCIL_BLOCKS]; 3],
+    cells: CellBoxes,
+}
+
+impl Default for StencilBoxes {
+    fn default() -> Self {
+        StencilBoxes {
+            key: None,
+            lo: [[f32::INFINITY; LANES * STENCIL_BLOCKS]; 3],
+            hi: [[f32::NEG_INFINITY; LANES * STENCIL_BLOCKS]; 3],
+            cells: CellBoxes::default(),
+        }
+    }
+}
+
+impl StencilBoxes {
+    /// Makes these the boxes of the cells `around` cell `key` (their ranges,
+    /// in stencil order, as [`StencilCache`] gives them).
+    fn update(&mut self, local: &Local, key: u64, around: &[Range<u32>; 27]) {
+        let previous = self.key.replace(key);
+        if previous == Some(key) {
+            return;
+        }
+        let slots = if previous.is_some_and(|p| morton::offset_unchecked(p, [1, 0, 0]) == key) {
+            // The next cell along x: two thirds of the stencil move by one
+            // slot, one cell nearer on x.
+            for (a, shift) in [(0, 1.0), (1, 0.0), (2, 0.0)] {
+                for row in (0..27).step_by(3) {
+                    for x in row..row + 2 {
+                        self.lo[a][x] = self.lo[a][x + 1] - shift;
+                        self.hi[a][x] = self.hi[a][x + 1] - shift;
+                    }
+                }
+            }
+            (2..27).step_by(3)
+        } else {
+            (0..27).step_by(1)
+        };
+        for s in slots {
+            let (lo, hi) = if around[s].is_empty() {
+                ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3])
+            } else {
+                let (lo, hi) = self.cells.get(local, around[s].clone());
+                let o = OFFSETS[s].as_vec3().to_array();
+                (
+                    std::array::from_fn(|a| lo[a] + o[a]),
+                    std::array::from_fn(|a| hi[a] + o[a]),
+                )
+            };
+            for a in 0..3 {
+                self.lo[a][s] = lo[a];
+                self.hi[a][s] = hi[a];
+            }
+        }
+    }
+
+    /// The mask of the cells whose box is nearer to `f` (home cell units)
+    /// than the square root of `prune`.
+    #[inline]
+    fn near(&self, f: [f32; 3], prune: f32) -> u32 {
+        let f = f.map(Vec4::splat);
+        let prune = Vec4::splat(prune);
+        let mut mask = 0;
+        for q in 0..STENCIL_BLOCKS {
+            let mut gap = Vec4::ZERO;
+            for (a, &f) in f.iter().enumerate() {
+                let below = Vec4::from_slice(&self.lo[a][LANES * q..]) - f;
+                let above = f - Vec4::from_slice(&self.hi[a][LANES * q..]);
+                let d = below.max(above).max(Vec4::ZERO);
+                gap += d * d;
+            }
+            mask |= gap.cmplt(prune).bitmask() << (LANES * q);
+        }
+        mask
+    }
+}
+
+/// Lines of a [`CellBoxes`] cache (a power of two).
+const BOX_LINES: usize = 512;
+
+/// The box of the particles' cell-local coordinates of each occupied cell
+/// one task has met, direct-mapped on the cell's first particle (which
+/// names an occupied cell) and computed from [`Local`] on a miss, so that
+/// the boxes do not depend on what the cache holds. A cell is in the
+/// stencil of up to 27 cells of a task: most lookups are repeats. 14 KiB.
+struct CellBoxes {
+    lines: Box<[BoxLine; BOX_LINES]>,
+}
+
+/// One line of [`CellBoxes`].
+#[derive(Clone, Copy)]
+struct BoxLine {
+    /// The cell's first particle; `u32::MAX` (never the first particle of
+    /// an occupied cell, as there are fewer than `2^32` particles) for an
+    /// empty line.
+    first: u32,
+    lo: [f32; 3],
+    hi: [f32; 3],
+}
+
+impl Default for CellBoxes {
+    fn default() -> Self {
+        CellBoxes {
+            lines: Box::new(
+                [BoxLine {
+                    first: u32::MAX,
+                    lo: [0.0; 3],
+                    hi: [0.0; 3],
+                }; BOX_LINES],
+            ),
+        }
+    }
+}
+
+impl CellBoxes {
+    /// The box of the particles `range` (one occupied cell).
+    #[inline]
+    fn get(&mut self, local: &Local, range: Range<u32>) -> ([f32; 3], [f32; 3]) {
+        debug_assert!(!range.is_empty());
+        // Fibonacci hashing: the first particles of nearby cells differ in
+        // their low bits by small multiples of the occupancy.
+        let line = range.start.wrapping_mul(0x9e37_79b9) >> (32 - BOX_LINES.trailing_zeros());
+        let line = &mut self.lines[line as usize];
+        if line.first != range.start {
+            let r = range.start as usize..range.end as usize;
+            let mut lo = [f32::INFINITY; 3];
+            let mut hi = [f32::NEG_INFINITY; 3];
+            // Comparisons rather than `f32::min`, whose NaN rules cost
+            // instructions: coordinates of a blocked pass are finite.
+            for (a, axis) in [&local.x, &local.y, &local.z].into_iter().enumerate() {
+                for &v in &axis[r.clone()] {
+                    lo[a] = if v < lo[a] { v } else { lo[a] };
+                    hi[a] = if v > hi[a] { v } else { hi[a] };
+                }
+            }
+            *line = BoxLine {
+                first: range.start,
+                lo,
+                hi,
+            };
+        }
+        (line.lo, line.hi)
+    }
+}
+
 /// What one rebuild of the lists shares between its tasks.
 struct Pass<'a> {
     hash: &'a SpatialHash,
@@ -387,7 +547,7 @@ struct Pass<'a> {
     local: &'a Local,
     radius_squared: f32,
     /// Squared reach in cell units beyond which a cell is skipped.
-    prune: f64,
+    prune: f32,
     /// The band of the quick test: below `sure` accepted, from `unsure` on
     /// rejected, in between decided by [`within`] (squared cell units).
     sure: f32,
@@ -411,7 +571,7 @@ impl<'a> Pass<'a> {
             positions,
             local,
             radius_squared,
-            prune: reach * reach,
+            prune: (reach * reach) as f32,
             sure: (cells_squared * (1.0 - BAND)) as f32,
             unsure: (cells_squared * (1.0 + BAND)) as f32,
         }
@@ -420,10 +580,11 @@ impl<'a> Pass<'a> {
     /// Writes the lists of particles `range` (one task) into `list`, with
     /// `out` as scratch.
     ///
-    /// Cell by cell: the 27 ranges around the cell are looked up once; each
-    /// particle of the cell then tests the cells its reach meets, in
-    /// stencil order, a block of consecutive candidates at a time, and
-    /// appends the accepted ones with one store per block.
+    /// Cell by cell: the 27 ranges around the cell, and the boxes of their
+    /// particles, are looked up once; each particle of the cell then tests
+    /// the cells whose box its reach meets, in stencil order, a block of
+    /// consecutive candidates at a time, and appends the accepted ones with
+    /// one store per block.
     fn chunk<R: LookupRecorder>(
         &self,
         range: Range<usize>,
@@ -437,23 +598,22 @@ impl<'a> Pass<'a> {
         list.offsets.push(0);
         let mut len = 0usize;
         let mut cache = StencilCache::default();
+        let mut boxes = StencilBoxes::default();
         let mut run = 0;
         while run < keys.len() {
             let around = cache.around(self.hash, keys[run], recorder);
             let end = (around[13].end as usize - range.start).min(keys.len());
-            let mut occupied = 0;
-            let mut room = 0;
-            for (s, r) in around.iter().enumerate() {
-                if !r.is_empty() {
-                    occupied |= 1 << s;
-                    room += r.len() + LANES;
-                }
-            }
+            boxes.update(self.local, keys[run], around);
+            let room: usize = around
+                .iter()
+                .filter(|r| !r.is_empty())
+                .map(|r| r.len() + LANES)
+                .sum();
             for i in range.start + run..range.start + end {
                 if out.len() < len + room {
                     out.resize(len + room, 0);
                 }
-                let cells = occupied & self.reachable(i);
+                let cells = self.reachable(i, &boxes);
                 len = self.append(i, cells, around, out, len);
                 list.offsets.push(len as u32);
             }
@@ -462,52 +622,14 @@ impl<'a> Pass<'a> {
         copy_exact(&out[..len], &mut list.indices);
     }
 
-    /// The mask of stencil cells particle `i` searches: for cells of side
-    /// `2h` the 2x2x2 block on its side of the cell centre (see
-    /// [`CellSize::TwoH`]), and of those only the ones whose box is within
-    /// reach.
+    /// The mask of stencil cells particle `i` searches: those whose box is
+    /// within its reach. (For cells of side `2h` these are some of the 2x2x2
+    /// block on its side of the cell centre, see [`CellSize::TwoH`]: every
+    /// other cell is at least half a cell away.)
     #[inline]
-    fn reachable(&self, i: usize) -> u32 {
-        let geometry = &self.hash.geometry;
-        let f = [self.local.x[i], self.local.y[i], self.local.z[i]].map(f64::from);
-        if geometry.cell_size == CellSize::TwoH {
-            // Per axis, the other cell of the block (offset +1 in the upper
-            // half, -1 in the lower) and the squared gap to it; the 8 cells
-            // of the block are the own cell moved to it on some axes.
-            let s = geometry.scaled(self.positions[i]);
-            let mut step = [0i32; 3];
-            let mut gap = [0.0f64; 3];
-            for a in 0..3 {
-                let upper = s[a] - floor(s[a]) >= 0.5;
-                step[a] = if upper { 1 } else { -1 } * [1, 3, 9][a];
-                gap[a] = if upper { 1.0 - f[a] } else { f[a] }.powi(2);
-            }
-            let mut mask = 1u32 << 13;
-            for moved in 1..8usize {
-                let (mut cell, mut g) = (13i32, 0.0);
-                for a in 0..3 {
-                    if moved & (1 << a) != 0 {
-                        cell += step[a];
-                        g += gap[a];
-                    }
-                }
-                mask |= ((g < self.prune) as u32) << cell;
-            }
-            return mask;
-        }
-        // Squared gap to the box of the cell at offset -1, 0, 1 per axis.
-        let gap = |a: usize| [f[a] * f[a], 0.0, (1.0 - f[a]) * (1.0 - f[a])];
-        let (gx, gy, gz) = (gap(0), gap(1), gap(2));
-        let mut near = 0u32;
-        for (z, gz) in gz.into_iter().enumerate() {
-            for (y, gy) in gy.into_iter().enumerate() {
-                let gyz = gz + gy;
-                for (x, gx) in gx.into_iter().enumerate() {
-                    near |= ((gyz + gx < self.prune) as u32) << (9 * z + 3 * y + x);
-                }
-            }
-        }
-        near
+    fn reachable(&self, i: usize, stencil: &StencilBoxes) -> u32 {
+        let local = self.local;
+        stencil.near([local.x[i], local.y[i], local.z[i]], self.prune)
     }
 
     /// Appends to `out[len..]` the neighbours of particle `i` in the stencil
