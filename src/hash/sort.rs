@@ -3,11 +3,13 @@
 //! changed since the last sort, a radix sort of the changed ones merged into
 //! the rest), so that the particles of a cell become contiguous.
 
-/// Reusable buffers of the radix sort, so that a step allocates nothing.
+/// Reusable buffers of the incremental sort. The full sort's two buffers
+/// of (key, index) pairs (32 bytes per key) are allocated by each call and
+/// freed at its end rather than kept: a full sort of the particles is rare
+/// (the first, and after removals or large moves), and holding them would
+/// cost a hash an eighth of its memory on the 10^6-point lattice.
 #[derive(Clone, Debug, Default)]
 pub struct KeySorter {
-    pairs: Vec<(u64, u32)>,
-    scratch: Vec<(u64, u32)>,
     moved_keys: Vec<u64>,
     moved_order: Vec<u32>,
 }
@@ -37,9 +39,8 @@ impl KeySorter {
             .fold((0u64, u64::MAX), |(o, a), &k| (o | k, a & k));
         let varying = all_or ^ all_and;
 
-        self.pairs.clear();
-        self.pairs.extend(keys.iter().copied().zip(0..n as u32));
-        self.scratch.resize(n, (0, 0));
+        let mut pairs: Vec<(u64, u32)> = keys.iter().copied().zip(0..n as u32).collect();
+        let mut scratch = vec![(0, 0); n];
         for pass in 0..(64 / DIGIT_BITS) {
             let shift = pass * DIGIT_BITS;
             if (varying >> shift) & (BUCKETS as u64 - 1) == 0 {
@@ -47,7 +48,7 @@ impl KeySorter {
             }
             let digit = |k: u64| ((k >> shift) as usize) & (BUCKETS - 1);
             let mut offsets = [0usize; BUCKETS];
-            for &(k, _) in &self.pairs {
+            for &(k, _) in &pairs {
                 offsets[digit(k)] += 1;
             }
             let mut running = 0;
@@ -56,14 +57,14 @@ impl KeySorter {
                 *o = running;
                 running += count;
             }
-            for &pair in &self.pairs {
+            for &pair in &pairs {
                 let d = digit(pair.0);
-                self.scratch[offsets[d]] = pair;
+                scratch[offsets[d]] = pair;
                 offsets[d] += 1;
             }
-            std::mem::swap(&mut self.pairs, &mut self.scratch);
+            std::mem::swap(&mut pairs, &mut scratch);
         }
-        for ((k, o), &(key, index)) in keys.iter_mut().zip(order.iter_mut()).zip(&self.pairs) {
+        for ((k, o), &(key, index)) in keys.iter_mut().zip(order.iter_mut()).zip(&pairs) {
             *k = key;
             *o = index;
         }
@@ -148,8 +149,7 @@ impl KeySorter {
 
     /// Bytes held by the scratch buffers.
     pub fn allocated_bytes(&self) -> usize {
-        (self.pairs.capacity() + self.scratch.capacity()) * std::mem::size_of::<(u64, u32)>()
-            + self.moved_keys.capacity() * size_of::<u64>()
+        self.moved_keys.capacity() * size_of::<u64>()
             + self.moved_order.capacity() * size_of::<u32>()
     }
 }
