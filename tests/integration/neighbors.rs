@@ -352,6 +352,10 @@ const PLANTED: [f64; 6] = [
     1.0 + 1e-6,
 ];
 
+/// Distances (in radii) of the pairs planted between single-point cell
+/// boxes: well inside, just inside, at, and just and well outside.
+const BOXED: [f64; 7] = [0.5, 0.9, 1.0 - 1e-6, 1.0, 1.0 + 1e-6, 1.001, 1.1];
+
 /// Fractions of a cell side where planted pairs start: on faces, just
 /// either side of them, and on and around the centre plane that splits the
 /// `2h` stencil.
@@ -446,6 +450,50 @@ proptest! {
                 prop_assert!(both, "pair {a} at {factor} h is not a neighbour pair");
             } else if factor > 1.0 + 1e-7 {
                 prop_assert!(!either, "pair {a} at {factor} h is a neighbour pair");
+            }
+        }
+    }
+
+    #[test]
+    fn pairs_near_the_radius_are_found_by_the_blocked_pass_when_one_point_is_its_cells_box(
+        plants in prop::collection::vec(
+            (vec3(-4.0..4.0), (0usize..8, 0usize..8, 0usize..8), 0usize..26, 0usize..BOXED.len()),
+            1..=40,
+        ),
+        radius in 0.01..=1.0f64,
+        far in any::<bool>(),
+    ) {
+        // Each end of a pair is 4 coincident points, so cells hold at least
+        // 4 on average (the blocked pass, which skips a cell by the box of
+        // its particles) and a cell holding one end only has a single point
+        // as its box: the gap to it is the pair's distance itself.
+        let anchor = if far { DVec3::new(-5000.0, 3000.0, 7000.0) } else { DVec3::ZERO };
+        let side = CellGeometry::new(anchor, radius, CellSize::H).cell_side;
+        let dirs = directions();
+        let mut points = Vec::new();
+        let mut planted = Vec::new();
+        for (cell, (fx, fy, fz), dir, factor) in plants {
+            let frac = DVec3::new(FRACTIONS[fx], FRACTIONS[fy], FRACTIONS[fz]);
+            let a = anchor + (cell.floor() + frac) * side;
+            let b = a + dirs[dir] * (radius * BOXED[factor]);
+            planted.push((points.len() as u32, BOXED[factor]));
+            points.extend([a; 4]);
+            points.extend([b; 4]);
+        }
+        let expected = check_every_config(&points, radius, anchor);
+        let pairs: HashSet<Pair> = expected.into_iter().collect();
+        for (a, factor) in planted {
+            let b = a + 4;
+            if factor < 1.0 - 1e-7 {
+                prop_assert!(
+                    pairs.contains(&(a, b)) && pairs.contains(&(b, a)),
+                    "pair {a} at {factor} h is not a neighbour pair"
+                );
+            } else if factor > 1.0 + 1e-7 {
+                prop_assert!(
+                    !pairs.contains(&(a, b)) && !pairs.contains(&(b, a)),
+                    "pair {a} at {factor} h is a neighbour pair"
+                );
             }
         }
     }
