@@ -166,9 +166,15 @@ pub struct NeighborReport {
     pub pairs: usize,
     /// Directed pairs after the last displacement.
     pub pairs_displaced: usize,
-    /// Bytes of the search structure and the lists per point (hash, keys,
-    /// sort buffers, CSR lists; positions included).
+    /// Bytes per point of everything the search holds: the search
+    /// structure and the lists (see `structure_bytes_per_point`), the
+    /// positions, and the buffers the particles' fields are reordered
+    /// through.
     pub bytes_per_point: f64,
+    /// Bytes per point of the search structure and the lists alone: keys,
+    /// cells, permutation, table, sort buffers, the points' cell-local
+    /// copy and the CSR lists.
+    pub structure_bytes_per_point: f64,
     /// Peak resident memory of the process per point, where known.
     pub peak_rss_per_point: Option<f64>,
 }
@@ -295,6 +301,7 @@ pub fn bench_neighbors(
     }
     let [sort_s, table_s, lists_s] = parts.map(|p| p[p.len() / 2]);
     times.sort_by(f64::total_cmp);
+    let structure = hash.structure_bytes() + lists.allocated_bytes();
     let bytes = hash.allocated_bytes() + lists.allocated_bytes() + n * size_of::<DVec3>();
     NeighborReport {
         set,
@@ -311,6 +318,7 @@ pub fn bench_neighbors(
         pairs,
         pairs_displaced: lists.pair_count(),
         bytes_per_point: bytes as f64 / n.max(1) as f64,
+        structure_bytes_per_point: structure as f64 / n.max(1) as f64,
         peak_rss_per_point: peak_rss_bytes().map(|b| b as f64 / n.max(1) as f64),
     }
 }

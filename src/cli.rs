@@ -207,7 +207,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             });
             println!(
                 "{:?}: {} points, radius {}, {} threads: build {:.4} s, step {:.4} s (median of {}), \
-                 {} directed pairs, {:.0} B/point{}",
+                 {} directed pairs, {:.0} B/point ({:.0} for the structure and lists){}",
                 report.set,
                 report.points,
                 report.radius,
@@ -217,6 +217,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 report.steps,
                 report.pairs,
                 report.bytes_per_point,
+                report.structure_bytes_per_point,
                 report
                     .peak_rss_per_point
                     .map(|b| format!(", {b:.0} B/point peak RSS"))

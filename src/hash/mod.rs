@@ -310,11 +310,17 @@ impl SpatialHash {
 
     /// Bytes held by the hash and its buffers.
     pub fn allocated_bytes(&self) -> usize {
+        self.structure_bytes() + self.scratch.allocated_bytes()
+    }
+
+    /// Bytes of the search structure alone: keys, cells, the permutation,
+    /// the table and the sort's buffers, without the buffers that
+    /// [`Particles::permute`] moves the particles' fields through.
+    pub fn structure_bytes(&self) -> usize {
         (self.keys.capacity() + self.cells.capacity()) * size_of::<u64>()
             + (self.starts.capacity() + self.order.capacity()) * size_of::<u32>()
             + self.table.allocated_bytes()
             + self.sorter.allocated_bytes()
-            + self.scratch.allocated_bytes()
             + self.moved.capacity() * size_of::<u32>()
     }
 }

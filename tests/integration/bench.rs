@@ -63,6 +63,7 @@ fn bench_neighbors_prints_a_json_summary_last() {
         "step_s",
         "pairs",
         "bytes_per_point",
+        "structure_bytes_per_point",
     ] {
         assert!(json.get(key).is_some(), "{key} missing in {last}");
     }
