@@ -10,7 +10,7 @@ use std::collections::HashSet;
 
 use glam::{DVec3, I64Vec3};
 use proptest::prelude::*;
-use proptest::test_runner::RngSeed;
+use proptest::test_runner::{RngSeed, TestCaseError};
 use sparsph::Particles;
 use sparsph::bench::XorShift;
 use sparsph::hash::table::{HashFunction, MIN_CAPACITY, Probing, TableConfig};
@@ -370,6 +370,69 @@ const FRACTIONS: [f64; 8] = [
     1.0 - 1e-9,
 ];
 
+/// A planted pair: the cell of its first end, that end's fractions in it
+/// (indices into [`FRACTIONS`]), the direction to the second end (index
+/// into [`directions`]) and the distance (index into the distances given).
+type Plant = (DVec3, (usize, usize, usize), usize, usize);
+
+/// Up to `most` plants in the cells from -4 to 3 on each axis, with
+/// distances among the first `distances`.
+fn plants(distances: usize, most: usize) -> impl Strategy<Value = Vec<Plant>> {
+    prop::collection::vec(
+        (
+            vec3(-4.0..4.0),
+            (0usize..8, 0usize..8, 0usize..8),
+            0usize..26,
+            0..distances,
+        ),
+        1..=most,
+    )
+}
+
+/// Plants the pairs, each end `copies` coincident points, at
+/// `distances[..]` radii; runs every configuration against the brute force
+/// and checks that a pair clearly inside the radius is found both ways and
+/// one clearly outside is not (beyond the `f32` rounding of the test, about
+/// `1e-7` relative; closer only the brute force decides).
+fn check_planted(
+    plants: Vec<Plant>,
+    distances: &[f64],
+    copies: usize,
+    radius: f64,
+    anchor: DVec3,
+) -> Result<(), TestCaseError> {
+    let side = CellGeometry::new(anchor, radius, CellSize::H).cell_side;
+    let dirs = directions();
+    let mut points = Vec::new();
+    let mut planted = Vec::new();
+    for (cell, (fx, fy, fz), dir, d) in plants {
+        let frac = DVec3::new(FRACTIONS[fx], FRACTIONS[fy], FRACTIONS[fz]);
+        let a = anchor + (cell.floor() + frac) * side;
+        let b = a + dirs[dir] * (radius * distances[d]);
+        planted.push((points.len() as u32, distances[d]));
+        points.extend(std::iter::repeat_n(a, copies));
+        points.extend(std::iter::repeat_n(b, copies));
+    }
+    let expected = check_every_config(&points, radius, anchor);
+    let pairs: HashSet<Pair> = expected.into_iter().collect();
+    for (a, distance) in planted {
+        let b = a + copies as u32;
+        let found = [pairs.contains(&(a, b)), pairs.contains(&(b, a))];
+        if distance < 1.0 - 1e-7 {
+            prop_assert!(
+                found == [true; 2],
+                "pair {a} at {distance} h is not a neighbour pair"
+            );
+        } else if distance > 1.0 + 1e-7 {
+            prop_assert!(
+                found == [false; 2],
+                "pair {a} at {distance} h is a neighbour pair"
+            );
+        }
+    }
+    Ok(())
+}
+
 fn config() -> ProptestConfig {
     ProptestConfig {
         cases: 64,
@@ -414,10 +477,7 @@ proptest! {
 
     #[test]
     fn planted_pairs_just_inside_the_radius_are_found_and_just_outside_are_not(
-        plants in prop::collection::vec(
-            (vec3(-4.0..4.0), (0usize..8, 0usize..8, 0usize..8), 0usize..26, 0usize..PLANTED.len()),
-            1..=80,
-        ),
+        plants in plants(PLANTED.len(), 80),
         radius in 0.01..=1.0f64,
         far in any::<bool>(),
         anchor_shift in vec3(-100.0..100.0),
@@ -427,39 +487,12 @@ proptest! {
         } else {
             anchor_shift
         };
-        let side = CellGeometry::new(anchor, radius, CellSize::H).cell_side;
-        let dirs = directions();
-        let mut points = Vec::new();
-        let mut planted = Vec::new();
-        for (cell, (fx, fy, fz), dir, factor) in plants {
-            let frac = DVec3::new(FRACTIONS[fx], FRACTIONS[fy], FRACTIONS[fz]);
-            let a = anchor + (cell.floor() + frac) * side;
-            let b = a + dirs[dir] * (radius * PLANTED[factor]);
-            planted.push((points.len() as u32, PLANTED[factor]));
-            points.push(a);
-            points.push(b);
-        }
-        let expected = check_every_config(&points, radius, anchor);
-        let pairs: HashSet<Pair> = expected.into_iter().collect();
-        for (a, factor) in planted {
-            let both = pairs.contains(&(a, a + 1)) && pairs.contains(&(a + 1, a));
-            let either = pairs.contains(&(a, a + 1)) || pairs.contains(&(a + 1, a));
-            // Beyond the f32 rounding of the test (about 1e-7 relative) the
-            // answer is known; closer to `h` only the brute force decides.
-            if factor < 1.0 - 1e-7 {
-                prop_assert!(both, "pair {a} at {factor} h is not a neighbour pair");
-            } else if factor > 1.0 + 1e-7 {
-                prop_assert!(!either, "pair {a} at {factor} h is a neighbour pair");
-            }
-        }
+        check_planted(plants, &PLANTED, 1, radius, anchor)?;
     }
 
     #[test]
     fn pairs_near_the_radius_are_found_by_the_blocked_pass_when_one_point_is_its_cells_box(
-        plants in prop::collection::vec(
-            (vec3(-4.0..4.0), (0usize..8, 0usize..8, 0usize..8), 0usize..26, 0usize..BOXED.len()),
-            1..=40,
-        ),
+        plants in plants(BOXED.len(), 40),
         radius in 0.01..=1.0f64,
         far in any::<bool>(),
     ) {
@@ -468,34 +501,7 @@ proptest! {
         // its particles) and a cell holding one end only has a single point
         // as its box: the gap to it is the pair's distance itself.
         let anchor = if far { DVec3::new(-5000.0, 3000.0, 7000.0) } else { DVec3::ZERO };
-        let side = CellGeometry::new(anchor, radius, CellSize::H).cell_side;
-        let dirs = directions();
-        let mut points = Vec::new();
-        let mut planted = Vec::new();
-        for (cell, (fx, fy, fz), dir, factor) in plants {
-            let frac = DVec3::new(FRACTIONS[fx], FRACTIONS[fy], FRACTIONS[fz]);
-            let a = anchor + (cell.floor() + frac) * side;
-            let b = a + dirs[dir] * (radius * BOXED[factor]);
-            planted.push((points.len() as u32, BOXED[factor]));
-            points.extend([a; 4]);
-            points.extend([b; 4]);
-        }
-        let expected = check_every_config(&points, radius, anchor);
-        let pairs: HashSet<Pair> = expected.into_iter().collect();
-        for (a, factor) in planted {
-            let b = a + 4;
-            if factor < 1.0 - 1e-7 {
-                prop_assert!(
-                    pairs.contains(&(a, b)) && pairs.contains(&(b, a)),
-                    "pair {a} at {factor} h is not a neighbour pair"
-                );
-            } else if factor > 1.0 + 1e-7 {
-                prop_assert!(
-                    !pairs.contains(&(a, b)) && !pairs.contains(&(b, a)),
-                    "pair {a} at {factor} h is a neighbour pair"
-                );
-            }
-        }
+        check_planted(plants, &BOXED, 4, radius, anchor)?;
     }
 
     #[test]
