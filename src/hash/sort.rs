@@ -73,15 +73,19 @@ impl KeySorter {
     }
 
     /// Like [`KeySorter::sort`] (same `keys` and `order` afterwards), for
-    /// keys of which only those at the ascending indices `moved` may be out
-    /// of place: the others must be in non-decreasing order, as when they
-    /// kept the key of the last sort. Returns `None`, leaving `keys` as they
-    /// were, when they are not; else whether the order changed.
+    /// keys of which only those at the ascending, distinct indices `moved`
+    /// may be out of place: the others must be in non-decreasing order, as
+    /// when they kept the key of the last sort. Returns `None`, leaving
+    /// `keys` as they were, when they are not; else whether the order
+    /// changed.
     ///
     /// The moved keys are radix sorted by themselves, then merged from the
     /// back with the compacted rest. Both runs are ordered by (key, index)
-    /// and so is the merge: the result is exactly the stable sort's. Costs
-    /// two passes over `keys` plus a sort of the moved ones.
+    /// and so is the merge: the result is exactly the stable sort's. The
+    /// rest is handled a run (the keys between two moved ones) at a time,
+    /// with slice checks and copies rather than a branch per key: about
+    /// three passes over `keys` plus a sort of the moved ones and a search
+    /// per moved key.
     pub fn sort_moved(
         &mut self,
         keys: &mut [u64],
@@ -90,16 +94,22 @@ impl KeySorter {
     ) -> Option<bool> {
         let n = keys.len();
         assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
-        debug_assert!(moved.is_sorted() && moved.last().is_none_or(|&m| (m as usize) < n));
-        let mut next = moved.iter().peekable();
+        debug_assert!(
+            moved.windows(2).all(|w| w[0] < w[1]) && moved.last().is_none_or(|&m| (m as usize) < n)
+        );
+        // The runs of keys that stayed: before, between and after the moved.
+        let runs = || {
+            let ends = moved.iter().map(|&m| m as usize).chain([n]);
+            let starts = [0].into_iter().chain(moved.iter().map(|&m| m as usize + 1));
+            starts.zip(ends).filter(|(s, e)| s < e).map(|(s, e)| s..e)
+        };
         let mut last = 0;
-        for (i, &k) in keys.iter().enumerate() {
-            if next.next_if_eq(&&(i as u32)).is_none() {
-                if k < last {
-                    return None;
-                }
-                last = k;
+        for run in runs() {
+            let run = &keys[run];
+            if run[0] < last || !run.windows(2).all(|w| w[0] <= w[1]) {
+                return None;
             }
+            last = run[run.len() - 1];
         }
         let mut moved_keys = std::mem::take(&mut self.moved_keys);
         moved_keys.clear();
@@ -113,33 +123,32 @@ impl KeySorter {
         // Compact the keys that stayed to the front, with their indices.
         order.clear();
         order.resize(n, 0);
-        let mut next = moved.iter().peekable();
         let mut stayed = 0;
-        for i in 0..n {
-            if next.next_if_eq(&&(i as u32)).is_none() {
-                keys[stayed] = keys[i];
-                order[stayed] = i as u32;
-                stayed += 1;
+        for run in runs() {
+            let len = run.len();
+            keys.copy_within(run.clone(), stayed);
+            for (o, i) in order[stayed..stayed + len].iter_mut().zip(run) {
+                *o = i as u32;
             }
+            stayed += len;
         }
-        // Merge from the back: slot `w` is never ahead of the unread rest.
-        // The order is the identity exactly when every moved key lands at
-        // its own index (the others then fill the rest in order).
-        let (mut a, mut b) = (stayed, moved.len());
+        // Merge from the back: each moved key goes after the stayed ones
+        // not greater than it, which move up by the moved keys still to
+        // place (one copy of a block each). The order is the identity
+        // exactly when every moved key lands at its own index (the others
+        // then fill the rest in order).
+        let mut a = stayed;
         let mut changed = false;
-        while b > 0 {
-            let w = a + b - 1;
+        for b in (1..=moved.len()).rev() {
             let (key, index) = (moved_keys[b - 1], moved_order[b - 1]);
-            if a > 0 && (keys[a - 1], order[a - 1]) > (key, index) {
-                keys[w] = keys[a - 1];
-                order[w] = order[a - 1];
-                a -= 1;
-            } else {
-                keys[w] = key;
-                order[w] = index;
-                changed |= w != index as usize;
-                b -= 1;
-            }
+            let below = first_greater(&keys[..a], &order[..a], (key, index));
+            keys.copy_within(below..a, below + b);
+            order.copy_within(below..a, below + b);
+            let w = below + b - 1;
+            keys[w] = key;
+            order[w] = index;
+            changed |= w != index as usize;
+            a = below;
         }
         debug_assert!(keys.is_sorted());
         self.moved_keys = moved_keys;
@@ -152,6 +161,37 @@ impl KeySorter {
         self.moved_keys.capacity() * size_of::<u64>()
             + self.moved_order.capacity() * size_of::<u32>()
     }
+}
+
+/// The first position in `keys`/`order` (sorted by (key, index)) whose
+/// pair is greater than `pair`, searched from the end by doubling steps and
+/// then bisection: the moved keys are merged from the back, so the answer
+/// is usually near the end.
+fn first_greater(keys: &[u64], order: &[u32], pair: (u64, u32)) -> usize {
+    let greater = |i: usize| (keys[i], order[i]) > pair;
+    // Invariant: every position from `hi` on is greater; `lo` is not, or 0.
+    let mut hi = keys.len();
+    let mut step = 1;
+    while hi > 0 && greater(hi - 1) {
+        let next = hi.saturating_sub(step);
+        if greater(next) {
+            hi = next;
+            step *= 2;
+        } else {
+            let mut lo = next;
+            // `lo` is not greater, `hi - 1` is: bisect between them.
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if greater(mid) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            return hi;
+        }
+    }
+    hi
 }
 
 #[cfg(test)]
@@ -221,6 +261,25 @@ mod tests {
         assert_eq!(keys, [1, 5, 2, 9]);
         assert_eq!(sorter.sort_moved(&mut keys, &[1], &mut order), Some(true));
         assert_eq!((keys, order), (vec![1, 2, 5, 9], vec![0, 2, 1, 3]));
+    }
+
+    #[test]
+    fn the_search_from_the_back_finds_the_first_greater_pair() {
+        let keys = [1u64, 3, 3, 3, 7, 7, 9];
+        let order = [4u32, 0, 2, 5, 1, 3, 6];
+        for key in 0..11 {
+            for index in 0..8 {
+                let pair = (key, index);
+                let expected = (0..keys.len())
+                    .find(|&i| (keys[i], order[i]) > pair)
+                    .unwrap_or(keys.len());
+                assert_eq!(first_greater(&keys, &order, pair), expected, "{pair:?}");
+                for len in 0..keys.len() {
+                    let expected = expected.min(len);
+                    assert_eq!(first_greater(&keys[..len], &order[..len], pair), expected);
+                }
+            }
+        }
     }
 
     #[test]
