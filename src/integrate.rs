@@ -35,48 +35,65 @@ impl Walls {
 }
 
 /// The first leapfrog step, when no half-step velocity exists yet:
-/// `vh = v + a dt/2; v = v + a dt; x = x + vh dt`.
-pub fn leapfrog_start(p: &mut Particles, dt: f64) {
+/// `vh = v + a dt/2; v = v + a dt; x = x + vh dt`; then the walls, as
+/// [`apply_walls`] (in the same pass over the particles). Returns how many
+/// particles crossed an open side.
+pub fn leapfrog_start(p: &mut Particles, dt: f64, walls: &Walls, escaped: &mut Vec<bool>) -> usize {
     let dtf = dt as f32;
-    p.position
-        .par_iter_mut()
-        .zip(p.velocity.par_iter_mut())
-        .zip(p.half_velocity.par_iter_mut())
-        .zip(p.acceleration.par_iter())
-        .with_min_len(CHUNK)
-        .for_each(|(((x, v), vh), &a)| {
-            *vh = *v + a * (0.5 * dtf);
-            *v += a * dtf;
-            *x += vh.as_dvec3() * dt;
-        });
+    advance(p, walls, escaped, |x, v, vh, a| {
+        *vh = *v + a * (0.5 * dtf);
+        *v += a * dtf;
+        *x += vh.as_dvec3() * dt;
+    })
 }
 
-/// Every later step: `vh = vh + a dt; v = vh + a dt/2; x = x + vh dt`.
+/// Every later step: `vh = vh + a dt; v = vh + a dt/2; x = x + vh dt`; then
+/// the walls, as [`leapfrog_start`].
 ///
 /// With a step `dt` that differs from the previous one `dt_prev` (`dt =
 /// "auto"`), the kick that moves `vh` from the middle of the last step to the
 /// middle of this one spans `(dt_prev + dt) / 2`; for equal steps that is
 /// exactly `dt`, the course's formula, bit for bit.
-pub fn leapfrog_step(p: &mut Particles, dt_prev: f64, dt: f64) {
+pub fn leapfrog_step(
+    p: &mut Particles,
+    dt_prev: f64,
+    dt: f64,
+    walls: &Walls,
+    escaped: &mut Vec<bool>,
+) -> usize {
     let dtf = dt as f32;
     let kick = (0.5 * (dt_prev + dt)) as f32;
+    advance(p, walls, escaped, |x, v, vh, a| {
+        *vh += a * kick;
+        *v = *vh + a * (0.5 * dtf);
+        *x += vh.as_dvec3() * dt;
+    })
+}
+
+/// One parallel pass: `update` then the walls on every particle; writes
+/// into `escaped[i]` whether particle `i` crossed an open side and returns
+/// how many did.
+fn advance(
+    p: &mut Particles,
+    walls: &Walls,
+    escaped: &mut Vec<bool>,
+    update: impl Fn(&mut DVec3, &mut Vec3, &mut Vec3, Vec3) + Sync,
+) -> usize {
+    escaped.resize(p.len(), false);
     p.position
         .par_iter_mut()
         .zip(p.velocity.par_iter_mut())
         .zip(p.half_velocity.par_iter_mut())
         .zip(p.acceleration.par_iter())
+        .zip(escaped.par_iter_mut())
         .with_min_len(CHUNK)
-        .for_each(|(((x, v), vh), &a)| {
-            *vh += a * kick;
-            *v = *vh + a * (0.5 * dtf);
-            *x += vh.as_dvec3() * dt;
+        .for_each(|((((x, v), vh), &a), out)| {
+            update(x, v, vh, a);
+            *out = wall(walls, x, v, vh);
         });
+    escaped.iter().filter(|&&e| e).count()
 }
 
-/// The course's damped reflection at the wall `barrier` on `axis`
-/// (`../shared/reference/course-model.md`, "Damped reflecting walls"): the
-/// particle is moved back along `v` by the fraction `1 - restitution` of the
-/// time since it crossed, mirrored, and both velocities are scaled.
 #[inline]
 fn damp_reflect(
     axis: usize,
@@ -128,8 +145,6 @@ fn free_slip_reflect(
 /// reflecting wall it lies beyond, so every particle is inside the closed box
 /// after every step; the velocity is left as the reflections set it.
 pub fn apply_walls(p: &mut Particles, walls: &Walls, escaped: &mut Vec<bool>) -> usize {
-    let domain = &walls.domain;
-    let restitution = walls.restitution;
     escaped.resize(p.len(), false);
     p.position
         .par_iter_mut()
@@ -137,47 +152,53 @@ pub fn apply_walls(p: &mut Particles, walls: &Walls, escaped: &mut Vec<bool>) ->
         .zip(p.half_velocity.par_iter_mut())
         .zip(escaped.par_iter_mut())
         .with_min_len(CHUNK)
-        .for_each(|(((x, v), vh), out)| {
-            let mut open = false;
-            let mut reflected = false;
-            for axis in 0..3 {
-                for (side, barrier) in [(0, domain.min[axis]), (1, domain.max[axis])] {
-                    let beyond = if side == 0 {
-                        x[axis] < barrier
-                    } else {
-                        x[axis] > barrier
-                    };
-                    if !beyond {
-                        continue;
-                    }
-                    match domain.walls[2 * axis + side] {
-                        Wall::Reflect if walls.free_slip => {
-                            free_slip_reflect(axis, barrier, restitution, x, v, vh);
-                            reflected = true;
-                        }
-                        Wall::Reflect => {
-                            damp_reflect(axis, barrier, restitution, x, v, vh);
-                            reflected = true;
-                        }
-                        Wall::Open => open = true,
-                    }
-                }
-            }
-            if !reflected {
-                *out = open;
-                return;
-            }
-            for axis in 0..3 {
-                if x[axis] < domain.min[axis] && domain.walls[2 * axis] == Wall::Reflect {
-                    x[axis] = domain.min[axis];
-                }
-                if x[axis] > domain.max[axis] && domain.walls[2 * axis + 1] == Wall::Reflect {
-                    x[axis] = domain.max[axis];
-                }
-            }
-            *out = open || (0..3).any(|a| x[a] < domain.min[a] || x[a] > domain.max[a]);
-        });
+        .for_each(|(((x, v), vh), out)| *out = wall(walls, x, v, vh));
     escaped.iter().filter(|&&e| e).count()
+}
+
+/// The walls of [`apply_walls`] on one particle; true when it crossed an
+/// open side.
+#[inline]
+fn wall(walls: &Walls, x: &mut DVec3, v: &mut Vec3, vh: &mut Vec3) -> bool {
+    let domain = &walls.domain;
+    let restitution = walls.restitution;
+    let mut open = false;
+    let mut reflected = false;
+    for axis in 0..3 {
+        for (side, barrier) in [(0, domain.min[axis]), (1, domain.max[axis])] {
+            let beyond = if side == 0 {
+                x[axis] < barrier
+            } else {
+                x[axis] > barrier
+            };
+            if !beyond {
+                continue;
+            }
+            match domain.walls[2 * axis + side] {
+                Wall::Reflect if walls.free_slip => {
+                    free_slip_reflect(axis, barrier, restitution, x, v, vh);
+                    reflected = true;
+                }
+                Wall::Reflect => {
+                    damp_reflect(axis, barrier, restitution, x, v, vh);
+                    reflected = true;
+                }
+                Wall::Open => open = true,
+            }
+        }
+    }
+    if !reflected {
+        return open;
+    }
+    for axis in 0..3 {
+        if x[axis] < domain.min[axis] && domain.walls[2 * axis] == Wall::Reflect {
+            x[axis] = domain.min[axis];
+        }
+        if x[axis] > domain.max[axis] && domain.walls[2 * axis + 1] == Wall::Reflect {
+            x[axis] = domain.max[axis];
+        }
+    }
+    open || (0..3).any(|a| x[a] < domain.min[a] || x[a] > domain.max[a])
 }
 
 #[cfg(test)]
@@ -240,9 +261,13 @@ mod tests {
         let mut p = one(DVec3::ZERO, Vec3::ZERO);
         p.acceleration[0] = Vec3::new(0.0, -10.0, 0.0);
         let dt = 1e-3;
-        leapfrog_start(&mut p, dt);
+        // Walls far away: the fall never reaches them.
+        let mut walls = unit_box([Wall::Reflect; 6]);
+        walls.domain.min = DVec3::splat(-10.0);
+        let mut escaped = Vec::new();
+        assert_eq!(leapfrog_start(&mut p, dt, &walls, &mut escaped), 0);
         for _ in 0..99 {
-            leapfrog_step(&mut p, dt, dt);
+            leapfrog_step(&mut p, dt, dt, &walls, &mut escaped);
         }
         // Leapfrog with vh from the start step: x_n = -a dt^2 n^2 / 2 exactly.
         let t = 100.0 * dt;

@@ -426,8 +426,8 @@ impl Simulation {
         let mut clock = std::time::Instant::now();
         self.compute_forces();
         lap(&mut clock, &mut self.times.forces);
-        self.integrate(limit);
-        self.remove_escaped();
+        let escaped = self.integrate(limit);
+        self.remove_escaped(escaped);
         lap(&mut clock, &mut self.times.integrate);
     }
 
@@ -569,7 +569,9 @@ impl Simulation {
         }
     }
 
-    fn integrate(&mut self, limit: f64) {
+    /// Stage 6: the leapfrog and the walls; returns how many particles
+    /// crossed an open side (marked in `self.escaped`).
+    fn integrate(&mut self, limit: f64) -> usize {
         let mut dt = self.stable_time_step();
         // Within a part in 10^9 of the limit, end on it: a frame interval
         // that is a multiple of `dt` must not leave a sliver of a step.
@@ -577,11 +579,18 @@ impl Simulation {
         if reaches {
             dt = limit - self.time;
         }
-        if self.steps == 0 {
-            integrate::leapfrog_start(&mut self.particles, dt);
+        let escaped = if self.steps == 0 {
+            integrate::leapfrog_start(&mut self.particles, dt, &self.walls, &mut self.escaped)
         } else {
-            integrate::leapfrog_step(&mut self.particles, self.last_dt, dt);
-        }
+            let last = self.last_dt;
+            integrate::leapfrog_step(
+                &mut self.particles,
+                last,
+                dt,
+                &self.walls,
+                &mut self.escaped,
+            )
+        };
         self.steps += 1;
         self.last_dt = dt;
         self.time = match self.time_step {
@@ -596,10 +605,11 @@ impl Simulation {
             TimeStep::Auto { .. } => self.time + dt,
         };
         self.density_current = false;
+        escaped
     }
 
-    fn remove_escaped(&mut self) {
-        let escaped = integrate::apply_walls(&mut self.particles, &self.walls, &mut self.escaped);
+    /// Stage 7: removes the `escaped` particles marked by [`Simulation::integrate`].
+    fn remove_escaped(&mut self, escaped: usize) {
         if escaped > 0 {
             let keep: Vec<bool> = self.escaped.iter().map(|&e| !e).collect();
             self.particles.retain(&keep);

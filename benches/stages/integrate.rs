@@ -1,6 +1,6 @@
 //! Consumes the fixtures (with their accelerations) and produces the benches
-//! of the integration stage: `integrate::leapfrog_step` then
-//! `integrate::apply_walls` in a reflecting box. Each sample restarts from
+//! of the integration stage: `integrate::leapfrog_step` with its walls in a
+//! reflecting box. Each sample restarts from
 //! the fixture, so the state drifts only over one sample.
 
 use std::time::{Duration, Instant};
@@ -24,8 +24,7 @@ pub fn bench(c: &mut Criterion) {
                     let start = Instant::now();
                     let mut gone = 0;
                     for _ in 0..iters {
-                        integrate::leapfrog_step(&mut p, DT, DT);
-                        gone += integrate::apply_walls(&mut p, &fx.walls, &mut escaped);
+                        gone += integrate::leapfrog_step(&mut p, DT, DT, &fx.walls, &mut escaped);
                     }
                     let elapsed: Duration = start.elapsed();
                     assert_eq!(gone, 0, "reflecting walls let no particle out");
