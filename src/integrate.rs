@@ -94,6 +94,10 @@ fn advance(
     escaped.iter().filter(|&&e| e).count()
 }
 
+/// The course's damped reflection at the wall `barrier` on `axis`
+/// (`../shared/reference/course-model.md`, "Damped reflecting walls"): the
+/// particle is moved back along `v` by the fraction `1 - restitution` of the
+/// time since it crossed, mirrored, and both velocities are scaled.
 #[inline]
 fn damp_reflect(
     axis: usize,
