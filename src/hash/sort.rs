@@ -169,7 +169,7 @@ impl KeySorter {
 /// is usually near the end.
 fn first_greater(keys: &[u64], order: &[u32], pair: (u64, u32)) -> usize {
     let greater = |i: usize| (keys[i], order[i]) > pair;
-    // Invariant: every position from `hi` on is greater; `lo` is not, or 0.
+    // Invariant: every position from `hi` on holds a greater pair.
     let mut hi = keys.len();
     let mut step = 1;
     while hi > 0 && greater(hi - 1) {
