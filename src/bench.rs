@@ -59,6 +59,13 @@ pub struct StepReport {
     pub stages: StageTimes,
 }
 
+/// The median of `values` (the upper middle one of an even count).
+fn median(values: impl IntoIterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = values.into_iter().collect();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 /// Peak resident memory of this process (bytes), from `/proc/self/status`.
 pub fn peak_rss_bytes() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -78,7 +85,7 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
     }
     let particles = sim.particles().len();
     let searches = sim.searches();
-    let (mut times, stages): (Vec<f64>, Vec<StageTimes>) = (0..steps.max(1))
+    let (times, stages): (Vec<f64>, Vec<StageTimes>) = (0..steps.max(1))
         .map(|_| {
             let before = sim.stage_times();
             let t = Instant::now();
@@ -87,20 +94,15 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
         })
         .unzip();
     let mean_step_s = times.iter().sum::<f64>() / times.len() as f64;
-    times.sort_by(f64::total_cmp);
-    let step_s = times[times.len() / 2];
-    let median = |stage: fn(&StageTimes) -> f64| {
-        let mut t: Vec<f64> = stages.iter().map(stage).collect();
-        t.sort_by(f64::total_cmp);
-        t[t.len() / 2]
-    };
+    let step_s = median(times.iter().copied());
+    let stage = |time: fn(&StageTimes) -> f64| median(stages.iter().map(time));
     let stages = StageTimes {
-        sort: median(|s| s.sort),
-        table: median(|s| s.table),
-        neighbors: median(|s| s.neighbors),
-        density: median(|s| s.density),
-        forces: median(|s| s.forces),
-        integrate: median(|s| s.integrate),
+        sort: stage(|s| s.sort),
+        table: stage(|s| s.table),
+        neighbors: stage(|s| s.neighbors),
+        density: stage(|s| s.density),
+        forces: stage(|s| s.forces),
+        integrate: stage(|s| s.integrate),
     };
     let allocated = sim.allocated_bytes();
     StepReport {
@@ -109,7 +111,7 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
         threads: rayon::current_num_threads(),
         steps: times.len(),
         step_s,
-        min_step_s: times[0],
+        min_step_s: times.iter().copied().fold(f64::INFINITY, f64::min),
         mean_step_s,
         searches: sim.searches() - searches,
         particle_steps_per_s: particles as f64 / step_s,
@@ -296,11 +298,7 @@ pub fn bench_neighbors(
             part.push(time);
         }
     }
-    for part in &mut parts {
-        part.sort_by(f64::total_cmp);
-    }
-    let [sort_s, table_s, lists_s] = parts.map(|p| p[p.len() / 2]);
-    times.sort_by(f64::total_cmp);
+    let [sort_s, table_s, lists_s] = parts.map(median);
     let structure = hash.structure_bytes() + lists.allocated_bytes();
     let bytes = hash.allocated_bytes() + lists.allocated_bytes() + n * size_of::<DVec3>();
     NeighborReport {
@@ -309,8 +307,8 @@ pub fn bench_neighbors(
         radius,
         threads: rayon::current_num_threads(),
         build_s,
-        step_s: times[times.len() / 2],
-        min_step_s: times[0],
+        step_s: median(times.iter().copied()),
+        min_step_s: times.iter().copied().fold(f64::INFINITY, f64::min),
         steps: times.len(),
         sort_s,
         table_s,

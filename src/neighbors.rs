@@ -33,6 +33,14 @@ pub const OFFSETS: [I64Vec3; 27] = {
     o
 };
 
+/// True when cell `key` is the +x neighbour of cell `previous`: then two
+/// thirds of its stencil are the previous one's, one slot nearer along x
+/// (half of all steps between consecutive cells in Morton order).
+#[inline]
+fn next_along_x(previous: Option<u64>, key: u64) -> bool {
+    previous.is_some_and(|p| morton::offset_unchecked(p, [1, 0, 0]) == key)
+}
+
 /// Lines of a [`RecentCells`] cache (a power of two).
 const RECENT: usize = 1024;
 
@@ -146,7 +154,7 @@ impl StencilCache {
         let previous = self.key.replace(key);
         // Keys of particles are at least one cell inside the Morton range
         // (`CellGeometry::key_of`), so every offset has a key.
-        if !R::COUNTS && previous.is_some_and(|p| morton::offset_unchecked(p, [1, 0, 0]) == key) {
+        if !R::COUNTS && next_along_x(previous, key) {
             // The next cell along x (half of all steps in Morton order):
             // two thirds of the stencil are the last one's, moved by one.
             for row in self.around.chunks_exact_mut(3) {
@@ -418,7 +426,7 @@ impl StencilBoxes {
         if previous == Some(key) {
             return;
         }
-        let slots = if previous.is_some_and(|p| morton::offset_unchecked(p, [1, 0, 0]) == key) {
+        let slots = if next_along_x(previous, key) {
             // The next cell along x: two thirds of the stencil move by one
             // slot, one cell nearer on x.
             for (a, shift) in [(0, 1.0), (1, 0.0), (2, 0.0)] {

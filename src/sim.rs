@@ -152,12 +152,18 @@ struct Skin {
 const SHORT_LISTS: u32 = 4;
 
 impl Skin {
+    /// True while the lists are searched with a skin and kept between
+    /// searches.
+    fn in_use(&self) -> bool {
+        self.active && self.travel > 0.0
+    }
+
     /// Called before each search the skin asked for (`stale`: because
     /// particles were removed): counts the searches in a row whose lists
     /// served a single step, and is true when there have been
     /// [`SHORT_LISTS`] of them, so the skin should be dropped.
     fn saves_nothing(&mut self, stale: bool) -> bool {
-        if !self.active || self.travel == 0.0 || stale {
+        if !self.in_use() || stale {
             return false;
         }
         self.short = if self.served <= 1 { self.short + 1 } else { 0 };
@@ -168,7 +174,7 @@ impl Skin {
     /// always without an active skin; with one, when `stale` or some
     /// particle of `positions` has moved `travel` since their search.
     fn expired(&self, positions: &[DVec3], stale: bool) -> bool {
-        if !self.active || self.travel == 0.0 || stale {
+        if !self.in_use() || stale {
             return true;
         }
         let limit = self.travel * self.travel;
@@ -496,7 +502,7 @@ impl Simulation {
         } else {
             self.neighbors.rebuild(&self.hash, &self.particles.position);
         }
-        if self.skin.active && self.skin.travel > 0.0 {
+        if self.skin.in_use() {
             self.skin.searched_at.clone_from(&self.particles.position);
         }
         self.skin.served = 0;
