@@ -101,6 +101,30 @@ pub enum Error {
         value: String,
     },
 
+    /// The state left the range the model is valid in (a density far above
+    /// `rho0`, or a speed beyond the speed of sound): the run stopped after
+    /// the last good frame instead of writing a meaningless one.
+    #[error(
+        "the simulation left the physical range at step {step} (t = {time} s): particle {id} has \
+         {quantity} = {value}, beyond {limit}; the frames before were kept. {hint}"
+    )]
+    Unphysical {
+        /// The step after which the check failed.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// Stable id of the first offending particle.
+        id: u32,
+        /// `density` or `speed`.
+        quantity: &'static str,
+        /// The offending value, with its unit.
+        value: String,
+        /// The bound it broke, in words.
+        limit: String,
+        /// What to change.
+        hint: &'static str,
+    },
+
     /// A command-line request that the library cannot honour.
     #[error("{0}")]
     Usage(String),

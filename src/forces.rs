@@ -105,6 +105,11 @@ pub struct WcsphForce {
     pub sound_speed: f32,
     /// Artificial viscosity coefficient `alpha`.
     pub alpha: f32,
+    /// `1 / lambda`, the inverse of the kernel gradient's normalisation on
+    /// the fill's lattice ([`WendlandKernel::lattice_gradient`]): the
+    /// pressure term is scaled by it, so a fluid at rest holds the pressure
+    /// gradient `rho0 g` instead of one 5 % steeper.
+    pub pressure_scale: f32,
     /// Gravity (m/s^2).
     pub gravity: Vec3,
     /// Reflecting walls.
@@ -126,10 +131,11 @@ impl WcsphForce {
 
 /// Writes the `wcsph` acceleration (m/s^2) of every particle:
 ///
-/// `a_i = g - sum_j m (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij + a_wall`
+/// `a_i = g - sum_j m (s (p_i/rho_i^2 + p_j/rho_j^2) + Pi_ij) grad_i W_ij + a_wall`
 ///
 /// - the symmetric, momentum-conserving pressure term (Monaghan 2005,
-///   Rep. Prog. Phys. 68:1703, eq. 3.6);
+///   Rep. Prog. Phys. 68:1703, eq. 3.6), scaled by the lattice's gradient
+///   normalisation `s = 1 / lambda` ([`WcsphForce::pressure_scale`]);
 /// - Monaghan's artificial viscosity (Monaghan 1992, ARA&A 30:543, eq. 4.2,
 ///   without the `beta` term): `Pi_ij = -alpha c0 mu_ij / rho_ij` with
 ///   `mu_ij = h v_ij.x_ij / (r^2 + 0.01 h^2)` for approaching pairs
@@ -143,8 +149,8 @@ impl WcsphForce {
 /// Each pair's term is antisymmetric bit for bit (its operands commute), so
 /// momentum is conserved to round-off of the sums.
 ///
-/// `pressure_terms` is scratch space for `p_i / rho_i^2`, computed once per
-/// particle before the pairs.
+/// `pressure_terms` is scratch space for `s p_i / rho_i^2`, computed once
+/// per particle before the pairs.
 pub fn wcsph(
     neighbors: &NeighborLists,
     input: &ForceInput<'_>,
@@ -157,7 +163,7 @@ pub fn wcsph(
         .par_iter_mut()
         .zip(input.density.par_iter())
         .with_min_len(4096)
-        .for_each(|(t, &rho)| *t = force.pressure(rho) / (rho * rho));
+        .for_each(|(t, &rho)| *t = force.pressure_scale * force.pressure(rho) / (rho * rho));
     let pressure_terms = &pressure_terms[..];
     let kernel = &force.kernel;
     let support = kernel.support_radius as f64;

@@ -101,6 +101,15 @@ mod tests {
     }
 
     #[test]
+    fn wendland_lattice_gradient_is_five_percent_short_at_two_spacings() {
+        let k = WendlandKernel::new(0.02);
+        let lambda = k.lattice_gradient(0.01);
+        assert!((lambda - 0.950).abs() < 1e-3, "{lambda}");
+        // Finer lattices converge towards the exact gradient.
+        assert!(k.lattice_gradient(0.005) > lambda);
+    }
+
+    #[test]
     fn poly6_vanishes_at_the_support_radius() {
         let k = CourseKernel::new(0.05);
         assert_eq!(k.poly6(k.radius_squared), 0.0);
@@ -150,6 +159,32 @@ impl WendlandKernel {
     pub fn gradient_factor(&self, r: f32) -> f32 {
         let t = 1.0 - r / self.support_radius;
         -self.gradient * t * t * t
+    }
+
+    /// The discrete gradient's normalisation on a simple cubic lattice of
+    /// `spacing` (1 for an exact gradient): `lambda = V sum_j (x_j - x_i)_x
+    /// (grad_i W_ij)_x` over the lattice around a particle, with `V = 1 /
+    /// sum_j W_ij` the volume the mass normalisation gives each particle.
+    /// The SPH gradient of a linear field is `lambda` times the true one
+    /// (0.950 at `H = 2` spacings), so a fluid at rest under gravity needs a
+    /// pressure gradient `1 / lambda` times `rho0 g` (5 % steep) unless the
+    /// pressure term is scaled by `1 / lambda`.
+    pub fn lattice_gradient(&self, spacing: f64) -> f64 {
+        let reach = (self.support_radius as f64 / spacing).ceil() as i64;
+        let mut sum = 0.0;
+        for i in -reach..=reach {
+            for j in -reach..=reach {
+                for k in -reach..=reach {
+                    let r = spacing * ((i * i + j * j + k * k) as f64).sqrt();
+                    if r > 0.0 && r < self.support_radius as f64 {
+                        // (x_j - x_i)_x = i s and (x_i - x_j)_x = -i s.
+                        let x = i as f64 * spacing;
+                        sum += x * self.gradient_factor(r as f32) as f64 * -x;
+                    }
+                }
+            }
+        }
+        sum / self.lattice_sum(spacing)
     }
 
     /// `sum_j W(|x_j|)` over a simple cubic lattice of `spacing` around a

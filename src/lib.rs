@@ -26,6 +26,7 @@ pub mod particles;
 pub mod run;
 pub mod scene;
 pub mod sim;
+pub mod solids;
 
 pub use error::{Error, Result, SceneError};
 pub use particles::Particles;

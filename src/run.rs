@@ -99,8 +99,9 @@ pub const DEFAULT_CHECKPOINT_EVERY: u32 = 10;
 /// one that holds files sparsph did not write is refused
 /// ([`Error::ForeignFiles`]) unless `settings.force`.
 ///
-/// A state that turns non-finite stops the run with [`Error::BlowUp`]
-/// before the bad frame is written, so every frame on disk is good, and
+/// A state that turns non-finite stops the run with [`Error::BlowUp`], and
+/// one that leaves the model's range with [`Error::Unphysical`], before the
+/// bad frame is written, so every frame on disk is good, and
 /// the last checkpoint stays.
 pub fn run(
     scene: &Scene,
@@ -244,7 +245,7 @@ fn drive(
             sim.refresh_density();
             stepping += t.elapsed();
         }
-        sim.check_finite()?;
+        sim.check_physical()?;
         let stats = output.hash_csv.as_ref().map(|_| sim.hash_stats());
         write_frame(
             &sim,
@@ -446,6 +447,7 @@ fn write_frame(
     series: &mut Series,
 ) -> Result<()> {
     let p = sim.particles();
+    let pressures = sim.pressures();
     let file = frame_file_name(name, frame);
     let mut fields = vec![
         ("step", sim.steps() as f64),
@@ -471,6 +473,7 @@ fn write_frame(
             positions: &p.position,
             velocities: &p.velocity,
             densities: &p.density,
+            pressures: &pressures,
             ids: &p.id,
             field_data: &fields,
         },

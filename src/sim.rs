@@ -16,6 +16,7 @@ use crate::kernel::{CourseKernel, WendlandKernel};
 use crate::neighbors::{self, NeighborLists};
 use crate::particles::Particles;
 use crate::scene::{Model, Scene, TimeStep, gravity_ramp_factor};
+use crate::solids::boundary::{Boundary, BoundaryForce, BoundaryKernel, MirrorPlane};
 
 /// The largest `|v|` of `vectors`, 0 for none.
 fn max_norm(vectors: &[Vec3]) -> f32 {
@@ -49,6 +50,39 @@ impl Physics {
         }
     }
 
+    /// The kernel the solids' boundary samples are weighed with.
+    fn boundary_kernel(&self) -> BoundaryKernel {
+        match self {
+            Physics::Course(f) => BoundaryKernel::Course(f.kernel),
+            Physics::Wcsph(f) => BoundaryKernel::Wendland(f.kernel),
+        }
+    }
+
+    /// The pair force the boundary samples push with.
+    fn boundary_force(&self) -> BoundaryForce {
+        match self {
+            Physics::Course(f) => BoundaryForce::Course {
+                kernel: f.kernel,
+                bulk_modulus: f.bulk_modulus,
+                viscosity: f.viscosity,
+            },
+            Physics::Wcsph(f) => BoundaryForce::Wcsph {
+                kernel: f.kernel,
+                sound_speed: f.sound_speed,
+                alpha: f.alpha,
+                pressure_scale: f.pressure_scale,
+            },
+        }
+    }
+
+    /// The pressure (Pa) of the model's equation of state at `density`.
+    fn pressure(&self, density: f32) -> f32 {
+        match self {
+            Physics::Course(f) => f.bulk_modulus * (density - f.rest_density),
+            Physics::Wcsph(f) => f.pressure(density),
+        }
+    }
+
     fn set_mass(&mut self, mass: f32) {
         match self {
             Physics::Course(f) => f.mass = mass,
@@ -56,6 +90,12 @@ impl Physics {
         }
     }
 }
+
+/// The largest `wcsph` density, over `rho0`, that [`Simulation::check_physical`]
+/// accepts: with `c0` ten times the fastest flow, densities stay within
+/// about 1 % of `rho0`; 1.3 `rho0` means a Tait pressure of 5.3 times
+/// `rho0 c0^2 / 7`, a state no flow of the model reaches.
+pub const MAX_DENSITY_RATIO: f32 = 1.3;
 
 /// The scalars of a simulation's state: its mass and its clock.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -204,6 +244,8 @@ pub struct Simulation {
     particles: Particles,
     hash: SpatialHash,
     neighbors: NeighborLists,
+    /// The solids' boundary samples, when the scene has solids.
+    boundary: Option<Boundary>,
     physics: Physics,
     walls: Walls,
     /// Full gravity and the time over which it ramps up ([`gravity_ramp_factor`]).
@@ -314,6 +356,9 @@ impl Simulation {
                 gravity: scene.gravity.as_vec3(),
             }),
             Model::Wcsph => Physics::Wcsph(WcsphForce {
+                pressure_scale: (1.0
+                    / WendlandKernel::new(scene.support_radius as f32)
+                        .lattice_gradient(scene.spacing)) as f32,
                 kernel: WendlandKernel::new(scene.support_radius as f32),
                 mass: 1.0,
                 rest_density: scene.rest_density as f32,
@@ -323,10 +368,33 @@ impl Simulation {
                 walls: scene.domain.reflecting_planes(),
             }),
         };
+        let boundary = (!scene.solids.is_empty()).then(|| {
+            let mirrors: Vec<MirrorPlane> = match scene.model {
+                Model::Course => Vec::new(),
+                Model::Wcsph => scene
+                    .domain
+                    .reflecting_planes()
+                    .iter()
+                    .map(|p| MirrorPlane {
+                        axis: p.axis,
+                        offset: p.offset,
+                    })
+                    .collect(),
+            };
+            Boundary::new(
+                &scene.solids,
+                scene.spacing,
+                scene.cell_geometry(),
+                &mirrors,
+                physics.boundary_kernel(),
+                scene.rest_density,
+            )
+        });
         Simulation {
             particles,
             hash: SpatialHash::new(scene.cell_geometry(), scene.hash),
             neighbors: NeighborLists::default(),
+            boundary,
             physics,
             walls: Walls::new(scene.domain, scene.restitution, scene.model == Model::Wcsph),
             gravity: scene.gravity,
@@ -367,9 +435,14 @@ impl Simulation {
         }
     }
 
+    /// The course's mass normalisation, over the fluid alone (the boundary
+    /// samples' share of the density does not scale with the mass).
     fn normalised_mass(&mut self) -> f32 {
         self.physics.set_mass(1.0);
+        let boundary = self.boundary.take();
         self.refresh_density();
+        self.boundary = boundary;
+        self.density_current = false;
         let mut by_id = vec![0.0f32; self.particles.len()];
         for (&id, &rho) in self.particles.id.iter().zip(&self.particles.density) {
             by_id[id as usize] = rho;
@@ -502,6 +575,9 @@ impl Simulation {
         } else {
             self.neighbors.rebuild(&self.hash, &self.particles.position);
         }
+        if let Some(boundary) = &mut self.boundary {
+            boundary.search(&self.particles.position);
+        }
         if self.skin.in_use() {
             self.skin.searched_at.clone_from(&self.particles.position);
         }
@@ -550,6 +626,10 @@ impl Simulation {
                 &mut p.density,
             ),
         }
+        if let Some(boundary) = &self.boundary {
+            let kernel = self.physics.boundary_kernel();
+            boundary.add_density(&p.position, kernel, &mut p.density);
+        }
         self.density_current = true;
         self.times.density += clock.elapsed().as_secs_f64();
     }
@@ -572,6 +652,17 @@ impl Simulation {
                 &mut self.pressure_terms,
                 &mut p.acceleration,
             ),
+        }
+        if let Some(boundary) = &self.boundary {
+            let physics = &self.physics;
+            boundary.add_forces(
+                &p.position,
+                &p.velocity,
+                &p.density,
+                &physics.boundary_force(),
+                &mut p.acceleration,
+                |rho| physics.pressure(rho),
+            );
         }
     }
 
@@ -653,6 +744,47 @@ impl Simulation {
         Ok(())
     }
 
+    /// Checks [`Simulation::check_finite`], then that the state is one the
+    /// model describes: no speed beyond the speed of sound `c0` (weakly
+    /// compressible SPH holds for speeds well below it) and, for `wcsph`,
+    /// no density above [`MAX_DENSITY_RATIO`] `rho0` (the Tait pressure
+    /// there is several times `rho0 c0^2 / 7`). Names the first offending
+    /// particle.
+    pub fn check_physical(&self) -> Result<()> {
+        self.check_finite()?;
+        let p = &self.particles;
+        let fail = |i: usize, quantity, value, limit| Error::Unphysical {
+            step: self.steps,
+            time: self.time,
+            id: p.id[i],
+            quantity,
+            value,
+            limit,
+            hint: "The time step or the spacing is likely too coarse for the flow: try \
+                   `dt = \"auto\"` or a smaller `dt`, a smaller `h`, or a larger `c0` (`k` for \
+                   the course model)",
+        };
+        let c0 = self.sound_speed as f32;
+        if let Some(i) = p.velocity.iter().position(|v| v.length() > c0) {
+            let value = format!("{} m/s", p.velocity[i].length());
+            return Err(fail(
+                i,
+                "speed",
+                value,
+                format!("the speed of sound {c0} m/s"),
+            ));
+        }
+        if let Physics::Wcsph(f) = &self.physics {
+            let limit = MAX_DENSITY_RATIO * f.rest_density;
+            if let Some(i) = p.density.iter().position(|&d| d > limit) {
+                let value = format!("{} kg/m^3", p.density[i]);
+                let bound = format!("{MAX_DENSITY_RATIO} rho0 = {limit} kg/m^3");
+                return Err(fail(i, "density", value, bound));
+            }
+        }
+        Ok(())
+    }
+
     /// The particles, in their current (cell) order.
     pub fn particles(&self) -> &Particles {
         &self.particles
@@ -717,13 +849,25 @@ impl Simulation {
     /// clamped Tait equation ([`WcsphForce::pressure`]) for `wcsph`.
     pub fn pressures(&self) -> Vec<f32> {
         let rho = &self.particles.density;
-        match &self.physics {
-            Physics::Course(f) => rho
-                .iter()
-                .map(|&r| f.bulk_modulus * (r - f.rest_density))
-                .collect(),
-            Physics::Wcsph(f) => rho.iter().map(|&r| f.pressure(r)).collect(),
-        }
+        rho.par_iter().map(|&r| self.physics.pressure(r)).collect()
+    }
+
+    /// The solids' boundary samples, when the scene has solids.
+    pub fn boundary(&self) -> Option<&Boundary> {
+        self.boundary.as_ref()
+    }
+
+    /// The pressure the fluid exerts at every boundary sample (Pa, in the
+    /// boundary's order; see [`Boundary::sample_pressures`]); empty without
+    /// solids. Needs current densities ([`Simulation::refresh_density`]).
+    pub fn boundary_pressures(&self) -> Vec<f32> {
+        let Some(boundary) = &self.boundary else {
+            return Vec::new();
+        };
+        let gravity = self.gravity * gravity_ramp_factor(self.time, self.gravity_ramp);
+        let p = &self.particles;
+        let kernel = self.physics.boundary_kernel();
+        boundary.sample_pressures(&p.position, &self.pressures(), &p.density, kernel, gravity)
     }
 
     /// Kinetic energy (J).
@@ -756,5 +900,6 @@ impl Simulation {
             + self.escaped.capacity() * size_of::<bool>()
             + self.pressure_terms.capacity() * size_of::<f32>()
             + self.skin.searched_at.capacity() * size_of::<DVec3>()
+            + self.boundary.as_ref().map_or(0, Boundary::allocated_bytes)
     }
 }

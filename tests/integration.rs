@@ -9,6 +9,7 @@ mod integration {
     mod neighbors;
     mod output;
     mod physics;
+    mod solids;
     mod sparse;
     mod survive;
     mod validation;

@@ -2,7 +2,8 @@
 //! UnstructuredGrid file (`.vtu`, inline base64 binary); reads such a file back into [`FrameData`].
 //!
 //! Layout of a written file: Float64 points, one `VTK_VERTEX` cell per particle, point arrays
-//! `density` (Float32), `velocity` (Float32 × 3) and `id` (UInt32), and FieldData holding `TIME`
+//! `density` (Float32), `pressure` (Float32), `velocity` (Float32 × 3) and `id` (UInt32), and
+//! FieldData holding `TIME`
 //! (Float64, the ParaView convention) followed by the frame's extra scalars. Every array is
 //! little-endian, uncompressed, with a UInt64 byte-count header, base64-encoded inline.
 //!
@@ -40,6 +41,8 @@ pub struct Frame<'a> {
     pub velocities: &'a [Vec3],
     /// Particle densities (kg/m^3).
     pub densities: &'a [f32],
+    /// Particle pressures (Pa), from the model's equation of state.
+    pub pressures: &'a [f32],
     /// Stable particle ids.
     pub ids: &'a [u32],
     /// Extra scalars for the file's FieldData (e.g. `removed_particles`, hash statistics), written
@@ -59,6 +62,8 @@ pub struct FrameData {
     pub velocities: Vec<Vec3>,
     /// Particle densities (kg/m^3).
     pub densities: Vec<f32>,
+    /// Particle pressures (Pa); empty for files written before frames held them.
+    pub pressures: Vec<f32>,
     /// Stable particle ids.
     pub ids: Vec<u32>,
     /// The other FieldData scalars, in file order, without `TIME`.
@@ -97,6 +102,7 @@ fn check_frame(frame: &Frame) -> std::result::Result<(), String> {
     for (name, len) in [
         ("velocities", frame.velocities.len()),
         ("densities", frame.densities.len()),
+        ("pressures", frame.pressures.len()),
         ("ids", frame.ids.len()),
     ] {
         if len != n {
@@ -162,6 +168,17 @@ fn encode_frame(out: &mut dyn Write, frame: &Frame) -> std::io::Result<()> {
                 .densities
                 .iter()
                 .try_for_each(|d| b.push(&d.to_le_bytes()))
+        },
+    )?;
+    data_array(
+        out,
+        &format!("{indent}<DataArray type=\"Float32\" Name=\"pressure\" format=\"binary\">"),
+        4 * n,
+        |b| {
+            frame
+                .pressures
+                .iter()
+                .try_for_each(|p| b.push(&p.to_le_bytes()))
         },
     )?;
     data_array(
@@ -395,6 +412,10 @@ fn decode_frame(bytes: &[u8]) -> std::result::Result<FrameData, String> {
         positions: coordinates.chunks_exact(3).map(DVec3::from_slice).collect(),
         velocities: velocity.chunks_exact(3).map(Vec3::from_slice).collect(),
         densities: values::<f32>(point_array("density")?, "density", n)?,
+        pressures: match point_array("pressure") {
+            Ok(array) => values::<f32>(array, "pressure", n)?,
+            Err(_) => Vec::new(),
+        },
         ids: values::<u32>(point_array("id")?, "id", n)?,
         field_data,
     })
@@ -656,6 +677,7 @@ mod tests {
         positions: Vec<DVec3>,
         velocities: Vec<Vec3>,
         densities: Vec<f32>,
+        pressures: Vec<f32>,
         ids: Vec<u32>,
     }
 
@@ -679,10 +701,12 @@ mod tests {
         let ids = (0..n as u32)
             .map(|i| i.wrapping_mul(2_654_435_761))
             .collect();
+        let pressures = (0..n).map(|i| (i % 7) as f32 * 250.5).collect();
         Arrays {
             positions,
             velocities,
             densities,
+            pressures,
             ids,
         }
     }
@@ -693,6 +717,7 @@ mod tests {
             positions: &a.positions,
             velocities: &a.velocities,
             densities: &a.densities,
+            pressures: &a.pressures,
             ids: &a.ids,
             field_data,
         }
@@ -724,6 +749,7 @@ mod tests {
         }
         assert_eq!(back.velocities, a.velocities);
         assert_eq!(back.densities, a.densities);
+        assert_eq!(back.pressures, a.pressures);
         assert_eq!(back.ids, a.ids);
         let want: Vec<(String, f64)> = FIELDS.iter().map(|(k, v)| (k.to_string(), *v)).collect();
         assert_eq!(back.field_data, want);
@@ -778,7 +804,7 @@ mod tests {
                 Attribute::DataArray(array) => (
                     array.name.clone(),
                     match array.name.as_str() {
-                        "density" => {
+                        "density" | "pressure" => {
                             matches!(array.data, IOBuffer::F32(_)) && array.num_comp() == 1
                         }
                         "velocity" => {
@@ -793,8 +819,13 @@ mod tests {
             .collect();
         assert_eq!(
             types,
-            [("density", true), ("velocity", true), ("id", true)]
-                .map(|(name, ok)| (name.to_string(), ok))
+            [
+                ("density", true),
+                ("pressure", true),
+                ("velocity", true),
+                ("id", true)
+            ]
+            .map(|(name, ok)| (name.to_string(), ok))
         );
     }
 
@@ -807,7 +838,7 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         assert!(!text.contains("ascii"));
         assert!(!text.contains("compressor"));
-        assert_eq!(text.matches("format=\"binary\"").count(), 4 + 7);
+        assert_eq!(text.matches("format=\"binary\"").count(), 5 + 7);
         let time = text.find("Name=\"TIME\" NumberOfTuples=\"1\"").unwrap();
         let removed = text.find("Name=\"removed_particles\"").unwrap();
         let piece = text.find("<Piece").unwrap();

@@ -41,6 +41,8 @@ pub struct SceneFile {
     pub hash: Option<S<HashFile>>,
     #[serde(default)]
     pub body: Vec<S<BodyFile>>,
+    #[serde(default)]
+    pub solid: Vec<S<SolidFile>>,
 }
 
 /// `dt`: seconds, or the word `auto`.
@@ -134,4 +136,56 @@ pub enum AxisName {
     Y,
     /// z
     Z,
+}
+
+/// One `[[solid]]`: the keys of every solid shape; the validation checks
+/// that the shape's own keys are present and no other shape's.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidFile {
+    pub name: Option<S<String>>,
+    pub shape: S<SolidShapeName>,
+    pub min: Option<S<[f64; 3]>>,
+    pub max: Option<S<[f64; 3]>>,
+    pub center: Option<S<[f64; 3]>>,
+    pub radius: Option<S<f64>>,
+    pub axis: Option<S<[f64; 3]>>,
+    pub length: Option<S<f64>>,
+    pub rotate: Option<S<[f64; 3]>>,
+    pub file: Option<S<String>>,
+    pub scale: Option<S<ScaleFile>>,
+    pub translate: Option<S<[f64; 3]>>,
+    pub slip: Option<S<SlipName>>,
+}
+
+/// The shape of a solid.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SolidShapeName {
+    /// A box `min`..`max`, optionally turned by `rotate` about its centre.
+    Box,
+    /// A ball.
+    Sphere,
+    /// A cylinder along any `axis` vector.
+    Cylinder,
+    /// A triangle mesh read from `file` (OBJ or STL).
+    Mesh,
+}
+
+/// A mesh's `scale`: one factor, or one per axis.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum ScaleFile {
+    Uniform(f64),
+    PerAxis([f64; 3]),
+}
+
+/// A solid's tangential condition.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SlipName {
+    /// No friction.
+    Free,
+    /// The fluid sticks to the surface.
+    NoSlip,
 }

@@ -4,7 +4,7 @@
 
 use glam::{DVec3, Vec3};
 
-use super::{Lattice, Model, Num, Scene, Vector};
+use super::{Lattice, Model, Num, Scene, Vector, Wall};
 
 /// The most particles a scene may create (ids are `u32`; each particle
 /// costs about 100 bytes of state and hash).
@@ -78,7 +78,7 @@ fn walk(
             for &y in &ys {
                 for &z in &zs {
                     let p = DVec3::new(x, y, z);
-                    if body.shape.contains(p) {
+                    if body.shape.contains(p) && !near_a_solid(scene, p) {
                         visit(b, p)?;
                     }
                 }
@@ -87,6 +87,44 @@ fn walk(
     }
     Ok(())
 }
+
+/// True when `p` lies inside a solid or less than half a spacing from its
+/// surface: the fill leaves that room, so fluid surrounds a solid at the
+/// distance it keeps from a lattice neighbour's mirror plane.
+fn near_a_solid(scene: &Scene, p: DVec3) -> bool {
+    let clearance = 0.5 * scene.spacing * (1.0 - 1e-6);
+    scene.solids.iter().any(|s| {
+        let (lo, hi) = s.shape.bounds();
+        p.cmpge(lo - clearance).all()
+            && p.cmple(hi + clearance).all()
+            && s.shape.signed_distance(p) < clearance
+    })
+}
+
+/// The reflecting side that `p` lies closer to than half a spacing, for
+/// `wcsph`, whose walls are mirror images: a particle on a wall would sit on
+/// its own image (a density of several `rho0` at the first step). The
+/// course model's walls clamp positions instead, and its lattice starts on
+/// them as the course code's does.
+fn on_a_wall(scene: &Scene, p: DVec3) -> Option<&'static str> {
+    const SIDES: [&str; 6] = ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"];
+    if scene.model != Model::Wcsph {
+        return None;
+    }
+    let clearance = 0.5 * scene.spacing * (1.0 - 1e-6);
+    (0..6).find_map(|w| {
+        let wall = if w % 2 == 0 {
+            p[w / 2] - scene.domain.min[w / 2]
+        } else {
+            scene.domain.max[w / 2] - p[w / 2]
+        };
+        (scene.domain.walls[w] == Wall::Reflect && wall < clearance).then_some(SIDES[w])
+    })
+}
+
+/// Bytes a boundary sample costs: position, volume, solid, its share of the
+/// cells and table (`Boundary::sample_bytes`), rounded up.
+pub const BYTES_PER_SAMPLE: f64 = 40.0;
 
 /// Bytes a particle costs in a running simulation: its state, its share of
 /// the hash and of the neighbour lists (measured 231-316 bytes by `sparsph
@@ -139,8 +177,22 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
             ),
         });
     }
+    check_samples(scene)?;
     let mut counts = vec![0usize; scene.bodies.len()];
     walk(scene, |b, p| {
+        if let Some(side) = on_a_wall(scene, p) {
+            return Err(FillError {
+                body: b,
+                message: format!(
+                    "body {b} puts fluid at {}, less than half a spacing ({} m) from the \
+                     reflecting side {side}: with `wcsph` a particle there sits on its own mirror \
+                     image; use `lattice = \"staggered\"` (half a spacing from the walls) or \
+                     move the body half a spacing in",
+                    Vector(p),
+                    Num(0.5 * scene.spacing)
+                ),
+            });
+        }
         if let Some(other) = scene.bodies[..b].iter().position(|o| o.shape.contains(p)) {
             return Err(FillError {
                 body: b,
@@ -164,6 +216,46 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
         });
     }
     Ok(())
+}
+
+/// Checks that the solids' boundary samples fit in the available memory
+/// beside the fluid, before anything is allocated; names the largest solid.
+fn check_samples(scene: &Scene) -> Result<(), FillError> {
+    let per_solid: Vec<f64> = scene
+        .solids
+        .iter()
+        .map(|s| s.shape.area() / scene.spacing.powi(2))
+        .collect();
+    let samples: f64 = per_solid.iter().sum();
+    let fluid: f64 = scene
+        .bodies
+        .iter()
+        .map(|b| b.shape.volume() / scene.spacing.powi(3))
+        .sum();
+    let needed = samples * BYTES_PER_SAMPLE + fluid * BYTES_PER_PARTICLE;
+    let Some(available) = available_memory() else {
+        return Ok(());
+    };
+    if samples == 0.0 || needed <= available as f64 && samples <= MAX_PARTICLES as f64 {
+        return Ok(());
+    }
+    let (largest, count) =
+        per_solid.iter().enumerate().fold(
+            (0, 0.0),
+            |best, (i, &c)| if c > best.1 { (i, c) } else { best },
+        );
+    Err(FillError {
+        body: 0,
+        message: format!(
+            "the solids need about {samples:.3e} boundary samples at spacing {} m ({:.1} GiB with \
+             the fluid), but only {:.1} GiB of memory is available; solid {largest} (`{}`) alone \
+             needs {count:.3e}: make it smaller or use a larger `h` or `spacing`",
+            Num(scene.spacing),
+            needed / (1u64 << 30) as f64,
+            available as f64 / (1u64 << 30) as f64,
+            scene.solids[largest].name
+        ),
+    })
 }
 
 /// Fills every body with particles. For `wcsph` without a gravity ramp,

@@ -10,6 +10,7 @@
 mod file;
 mod fill;
 mod overrides;
+mod solids;
 
 use std::ops::Range;
 use std::path::Path;
@@ -22,6 +23,7 @@ use crate::hash::CellGeometry;
 pub use crate::hash::CellSize;
 use crate::hash::morton;
 use crate::hash::table::{MAX_LOAD_LIMIT, TableConfig};
+use crate::solids::Solid;
 use file::{
     AxisName, BodyFile, DomainFile, DtFile, LatticeName, ModelName, S, SceneFile, ShapeName,
 };
@@ -315,6 +317,9 @@ pub struct Scene {
     pub hash: TableConfig,
     /// The fluid bodies, in file order.
     pub bodies: Vec<Body>,
+    /// The static obstacles, in file order.
+    #[serde(default)]
+    pub solids: Vec<Solid>,
 }
 
 /// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]):
@@ -704,6 +709,7 @@ impl Validator<'_> {
                 .source
                 .general("the scene has no `[[body]]`, so no particles: add at least one".into()));
         }
+        let solids = self.solids(f.solid, &domain)?;
         let mut bodies = Vec::new();
         let mut spans = Vec::new();
         for (i, b) in f.body.into_iter().enumerate() {
@@ -759,6 +765,7 @@ impl Validator<'_> {
             domain,
             hash,
             bodies,
+            solids,
         };
         fill::check(&scene).map_err(|e| self.error(spans[e.body].clone(), e.message))?;
         Ok(scene)

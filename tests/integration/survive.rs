@@ -429,6 +429,8 @@ fn a_blow_up_stops_the_run_naming_step_particle_and_value_and_keeps_the_last_goo
         "--set",
         "model=wcsph",
         "--set",
+        "lattice=staggered",
+        "--set",
         "dt=0.003",
         "--frames",
         "30",

@@ -5,9 +5,38 @@
 
 use glam::DVec3;
 
+use crate::kernel::WendlandKernel;
 use crate::run::advance_to_frame;
 use crate::scene::Scene;
 use crate::sim::Simulation;
+
+pub mod spheric;
+
+/// The pressure the fluid exerts at `point` (Pa): the Shepard mean over the
+/// fluid within the kernel's support of `p_f + rho_f g . (point - x_f)`,
+/// the fluid's pressure carried to the point with its hydrostatic head
+/// (Adami, Hu & Adams 2012, eq. 27, as for a wall particle); 0 where no
+/// fluid is near (the sensor is dry).
+pub fn pressure_at(
+    sim: &Simulation,
+    pressures: &[f32],
+    kernel: &WendlandKernel,
+    gravity: DVec3,
+    point: DVec3,
+) -> f64 {
+    let p = sim.particles();
+    let (mut weight, mut sum) = (0.0, 0.0);
+    for ((x, &rho), &pf) in p.position.iter().zip(&p.density).zip(pressures) {
+        let r = point - *x;
+        let d = r.length();
+        if d < kernel.support_radius as f64 {
+            let w = kernel.value(d as f32) as f64;
+            weight += w;
+            sum += w * (pf as f64 + rho as f64 * gravity.dot(r));
+        }
+    }
+    if weight > 0.0 { sum / weight } else { 0.0 }
+}
 
 /// True for the particles that have at least `min_neighbors` others within
 /// `radius`: the body of the fluid, as opposed to isolated spray.

@@ -1,0 +1,584 @@
+//! Consumes the solids of a scene and the cell-sorted fluid positions and
+//! produces the boundary's share of the density and the acceleration: the
+//! boundary particles of Akinci et al. (2012), samples on the solids'
+//! surfaces, each with the volume it stands for, held in a table of
+//! occupied cells of their own.
+//!
+//! Akinci, Ihmsen, Akinci, Solenthaler & Teschner (2012), "Versatile
+//! rigid-fluid coupling for incompressible SPH", ACM Trans. Graph. 31(4) 62:
+//! - a sample's volume is `V_b = 1 / sum_k W_bk` over the samples `k` near
+//!   it (eq. 4), so densely sampled regions do not weigh more, and
+//!   `Psi_b = rho0 V_b` is the fluid mass it stands for (eq. 5);
+//! - a fluid particle's density is `rho_i = m sum_j W_ij + sum_b Psi_b W_ib`
+//!   (eq. 6), so a particle at a solid is not under-dense;
+//! - the pressure force mirrors the particle's own pressure onto the sample
+//!   (`p_b = p_i`, `rho_b = rho_i`): `a_i -= sum_b Psi_b 2 p_i / rho_i^2
+//!   grad W_ib` (eq. 10 with the mirrored term of the symmetric form), and
+//!   a no-slip solid adds the artificial viscosity of the pair against the
+//!   solid's velocity (eq. 11).
+//!
+//! Samples are sorted once by the Morton key of their cell and their
+//! occupied cells stored in a [`CellTable`] like the fluid's: memory follows
+//! the solids' surface, never the domain.
+
+use std::ops::Range;
+
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+
+use super::Solid;
+use crate::hash::table::{CellTable, TableConfig};
+use crate::hash::{CellGeometry, morton};
+use crate::kernel::{CourseKernel, WendlandKernel};
+
+/// Fluid particles per parallel task of the boundary search.
+const CHUNK: usize = 512;
+
+/// Marks, in a sample's solid index, the mirror image of a sample across a
+/// reflecting side of the domain.
+const IMAGE: u32 = 1 << 31;
+
+/// A mirror plane of the domain for the samples: `x[axis] = offset`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MirrorPlane {
+    /// The axis it is normal to (0 = x, 1 = y, 2 = z).
+    pub axis: usize,
+    /// Its coordinate on that axis (m).
+    pub offset: f64,
+}
+
+/// `x` and its mirror images across every combination of the `planes`
+/// closer to it than `reach` (one per axis: the nearer), tagged with
+/// `solid` (images with [`IMAGE`]): a solid that touches a `wcsph` wall
+/// continues behind it as the fluid's mirror images do, so the fluid in the
+/// corner between them sees a whole solid.
+fn with_images(x: DVec3, solid: u32, planes: &[MirrorPlane], reach: f64) -> Vec<(DVec3, u32)> {
+    let mut near: Vec<MirrorPlane> = Vec::new();
+    for axis in 0..3 {
+        let closest = planes
+            .iter()
+            .filter(|p| p.axis == axis && (x[axis] - p.offset).abs() < reach)
+            .min_by(|a, b| {
+                (x[axis] - a.offset)
+                    .abs()
+                    .total_cmp(&(x[axis] - b.offset).abs())
+            });
+        near.extend(closest);
+    }
+    (0..1usize << near.len())
+        .map(|subset| {
+            let mut y = x;
+            for (k, p) in near.iter().enumerate() {
+                if subset & (1 << k) != 0 {
+                    y[p.axis] = 2.0 * p.offset - y[p.axis];
+                }
+            }
+            (y, if subset == 0 { solid } else { solid | IMAGE })
+        })
+        .collect()
+}
+
+/// The kernel the boundary terms are summed with: the model's own.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BoundaryKernel {
+    /// The course model's poly6.
+    Course(CourseKernel),
+    /// `wcsph`'s Wendland C2.
+    Wendland(WendlandKernel),
+}
+
+impl BoundaryKernel {
+    /// Squared support radius (m^2).
+    fn radius_squared(&self) -> f32 {
+        match self {
+            BoundaryKernel::Course(k) => k.radius_squared,
+            BoundaryKernel::Wendland(k) => k.radius_squared,
+        }
+    }
+
+    /// `W` at squared distance `r2` (m^-3), 0 at and beyond the support.
+    #[inline]
+    fn value(&self, r2: f32) -> f32 {
+        if r2 >= self.radius_squared() {
+            return 0.0;
+        }
+        match self {
+            BoundaryKernel::Course(k) => k.poly6(r2),
+            BoundaryKernel::Wendland(k) => k.value(r2.sqrt()),
+        }
+    }
+}
+
+/// The pair-force constants of the model the boundary pushes with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BoundaryForce {
+    /// The course pair force: `k` (Pa), `mu`, and `rho0` (kg/m^3).
+    Course {
+        /// Kernel constants.
+        kernel: CourseKernel,
+        /// Bulk modulus `k`.
+        bulk_modulus: f32,
+        /// Viscosity `mu`.
+        viscosity: f32,
+    },
+    /// `wcsph`: Wendland gradient, `c0` (m/s) and `alpha`.
+    Wcsph {
+        /// Kernel.
+        kernel: WendlandKernel,
+        /// Speed of sound `c0`.
+        sound_speed: f32,
+        /// Artificial viscosity `alpha`.
+        alpha: f32,
+        /// The fluid's pressure-term scale (`WcsphForce::pressure_scale`).
+        pressure_scale: f32,
+    },
+}
+
+/// The boundary samples of a scene's solids and, after
+/// [`Boundary::search`], the samples near each fluid particle.
+///
+/// Invariants: `position`, `volume` and `solid` have one entry per sample,
+/// in the order of their cell keys; cell `c` is `cells[c]` with samples
+/// `starts[c]..starts[c + 1]`, and `table.find(cells[c])` returns that range.
+#[derive(Clone, Debug)]
+pub struct Boundary {
+    geometry: CellGeometry,
+    position: Vec<DVec3>,
+    volume: Vec<f32>,
+    solid: Vec<u32>,
+    no_slip: Vec<bool>,
+    cells: Vec<u64>,
+    starts: Vec<u32>,
+    table: CellTable,
+    /// The box holding every sample, widened by the search radius: fluid
+    /// particles outside it have no boundary neighbour.
+    reach: (DVec3, DVec3),
+    rest_density: f32,
+    lists: Vec<Lists>,
+    len: usize,
+}
+
+/// The boundary neighbours of one task's fluid particles, in CSR form.
+#[derive(Clone, Debug, Default)]
+struct Lists {
+    offsets: Vec<u32>,
+    indices: Vec<u32>,
+}
+
+impl Boundary {
+    /// Samples every solid at `spacing` (with their mirror images across
+    /// `mirrors`, the reflecting sides of a `wcsph` domain), sorts the
+    /// samples into the cells of `geometry` (whose side must be at least
+    /// its radius: the 27 cells around a point are searched), and gives
+    /// each its volume under `kernel`.
+    pub fn new(
+        solids: &[Solid],
+        spacing: f64,
+        geometry: CellGeometry,
+        mirrors: &[MirrorPlane],
+        kernel: BoundaryKernel,
+        rest_density: f64,
+    ) -> Self {
+        debug_assert!(geometry.cell_side >= geometry.radius);
+        let mut samples: Vec<(u64, DVec3, u32)> = Vec::new();
+        for (s, solid) in solids.iter().enumerate() {
+            for p in solid
+                .shape
+                .boundary_samples(spacing, spacing / SAMPLES_PER_SPACING)
+            {
+                for (q, tag) in with_images(p, s as u32, mirrors, geometry.radius) {
+                    samples.push((geometry.key_of(q), q, tag));
+                }
+            }
+        }
+        // Stable: samples of one cell keep their creation order.
+        samples.sort_by_key(|s| s.0);
+        let mut boundary = Boundary {
+            geometry,
+            position: samples.iter().map(|s| s.1).collect(),
+            volume: Vec::new(),
+            solid: samples.iter().map(|s| s.2).collect(),
+            no_slip: solids.iter().map(|s| s.no_slip).collect(),
+            cells: Vec::new(),
+            starts: Vec::new(),
+            table: CellTable::new(TableConfig::default()),
+            reach: (DVec3::INFINITY, DVec3::NEG_INFINITY),
+            rest_density: rest_density as f32,
+            lists: Vec::new(),
+            len: 0,
+        };
+        boundary.build_table(samples.iter().map(|s| s.0));
+        boundary.volume = boundary.volumes(kernel, flat_wall_factor(kernel, spacing));
+        boundary
+    }
+
+    fn build_table(&mut self, keys: impl Iterator<Item = u64>) {
+        for (i, k) in keys.enumerate() {
+            if self.cells.last() != Some(&k) {
+                self.cells.push(k);
+                self.starts.push(i as u32);
+            }
+        }
+        self.starts.push(self.position.len() as u32);
+        let entries = self
+            .cells
+            .iter()
+            .zip(self.starts.windows(2))
+            .map(|(&k, w)| (k, w[0], w[1]));
+        self.table.rebuild(self.cells.len(), entries);
+        let (lo, hi) = self
+            .position
+            .iter()
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &p| {
+                (lo.min(p), hi.max(p))
+            });
+        self.reach = (lo - self.geometry.radius, hi + self.geometry.radius);
+    }
+
+    /// `V_b = factor / sum_k W_bk` for every sample (itself included).
+    fn volumes(&self, kernel: BoundaryKernel, factor: f64) -> Vec<f32> {
+        let r2 = (self.geometry.radius as f32).powi(2);
+        (0..self.position.len())
+            .into_par_iter()
+            .map(|b| {
+                let xb = self.position[b];
+                let mut sum = kernel.value(0.0);
+                for range in self.stencil(xb) {
+                    for k in range {
+                        let d = (xb - self.position[k as usize]).as_vec3().length_squared();
+                        if k as usize != b && d < r2 {
+                            sum += kernel.value(d);
+                        }
+                    }
+                }
+                factor as f32 / sum
+            })
+            .collect()
+    }
+
+    /// The sample ranges of the 27 cells around the cell of `x`, in the
+    /// fixed z, y, x order (empty when `x` is out of reach).
+    fn stencil(&self, x: DVec3) -> impl Iterator<Item = Range<u32>> + '_ {
+        let inside = x.cmpge(self.reach.0).all() && x.cmple(self.reach.1).all();
+        let key = self.geometry.key_of(x);
+        (0..27).filter(move |_| inside).filter_map(move |n| {
+            let o = [
+                (n % 3) as i8 - 1,
+                ((n / 3) % 3) as i8 - 1,
+                (n / 9) as i8 - 1,
+            ];
+            self.table.find(morton::offset_unchecked(key, o))
+        })
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Sample positions (m), in cell order.
+    pub fn positions(&self) -> &[DVec3] {
+        &self.position
+    }
+
+    /// Sample volumes `V_b` (m^3), in cell order.
+    pub fn volumes_of_samples(&self) -> &[f32] {
+        &self.volume
+    }
+
+    /// Finds, for every fluid particle, the samples closer than the search
+    /// radius, in the fixed stencil order then sample order.
+    pub fn search(&mut self, fluid: &[DVec3]) {
+        let r2 = (self.geometry.radius as f32).powi(2);
+        self.len = fluid.len();
+        self.lists
+            .resize_with(fluid.len().div_ceil(CHUNK), Lists::default);
+        let this = &*self;
+        let lists: Vec<Lists> = fluid
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let mut list = Lists::default();
+                list.offsets.push(0);
+                for &x in chunk {
+                    for range in this.stencil(x) {
+                        for b in range {
+                            let d = (x - this.position[b as usize]).as_vec3();
+                            if d.length_squared() < r2 {
+                                list.indices.push(b);
+                            }
+                        }
+                    }
+                    list.offsets.push(list.indices.len() as u32);
+                }
+                list
+            })
+            .collect();
+        self.lists = lists;
+    }
+
+    /// Calls `visit(i, samples_near_i)` for every fluid particle in
+    /// parallel and combines the result into `out[i]` with `add`.
+    fn gather<T: Send + Copy>(
+        &self,
+        out: &mut [T],
+        visit: impl Fn(usize, &[u32]) -> Option<T> + Sync,
+        add: impl Fn(&mut T, T) + Sync,
+    ) {
+        assert_eq!(
+            out.len(),
+            self.len,
+            "boundary lists built for other particles"
+        );
+        out.par_chunks_mut(CHUNK)
+            .zip(self.lists.par_iter())
+            .enumerate()
+            .for_each(|(c, (chunk, list))| {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    let range = list.offsets[k] as usize..list.offsets[k + 1] as usize;
+                    if range.is_empty() {
+                        continue;
+                    }
+                    if let Some(v) = visit(c * CHUNK + k, &list.indices[range]) {
+                        add(o, v);
+                    }
+                }
+            });
+    }
+
+    /// Adds `sum_b Psi_b W_ib` to every fluid density (kg/m^3).
+    pub fn add_density(&self, fluid: &[DVec3], kernel: BoundaryKernel, density: &mut [f32]) {
+        let rho0 = self.rest_density;
+        self.gather(
+            density,
+            |i, list| {
+                let mut sum = 0.0;
+                for &b in list {
+                    let d = (fluid[i] - self.position[b as usize]).as_vec3();
+                    sum += self.volume[b as usize] * kernel.value(d.length_squared());
+                }
+                Some(rho0 * sum)
+            },
+            |o, v| *o += v,
+        );
+    }
+
+    /// Adds the boundary's pressure (and, where the solid is no-slip or the
+    /// model is the course one, viscous) acceleration to every fluid
+    /// particle. `pressure(rho)` is the model's equation of state.
+    pub fn add_forces(
+        &self,
+        fluid: &[DVec3],
+        velocity: &[Vec3],
+        density: &[f32],
+        force: &BoundaryForce,
+        acceleration: &mut [Vec3],
+        pressure: impl Fn(f32) -> f32 + Sync,
+    ) {
+        let rho0 = self.rest_density;
+        self.gather(
+            acceleration,
+            |i, list| {
+                let (xi, vi, rho_i) = (fluid[i], velocity[i], density[i]);
+                let p_i = pressure(rho_i);
+                let mut a = Vec3::ZERO;
+                for &b in list {
+                    let b = b as usize;
+                    let d = (xi - self.position[b]).as_vec3();
+                    let psi = rho0 * self.volume[b];
+                    let no_slip = self.no_slip[(self.solid[b] & !IMAGE) as usize];
+                    a += match force {
+                        BoundaryForce::Course { .. } => course_pair(force, d, vi, rho_i, psi, rho0),
+                        BoundaryForce::Wcsph { .. } => {
+                            wcsph_pair(force, d, vi, rho_i, p_i, psi, no_slip)
+                        }
+                    };
+                }
+                Some(a)
+            },
+            |o, v| *o += v,
+        );
+    }
+
+    /// The fluid pressure at every sample (Pa), extrapolated from the fluid
+    /// near it as Adami, Hu & Adams (2012, J. Comput. Phys. 231:7057,
+    /// eq. 27) do for their wall particles: `p_b = (sum_f p_f W_bf +
+    /// g . sum_f rho_f (x_b - x_f) W_bf) / sum_f W_bf`, the Shepard mean of
+    /// the fluid's pressure plus the hydrostatic head between the fluid and
+    /// the sample (`g` the body force, the solid being at rest); 0 where no
+    /// fluid is near. What a pressure sensor on the solid reads; for the
+    /// output and the validation, not the step.
+    pub fn sample_pressures(
+        &self,
+        fluid: &[DVec3],
+        pressure: &[f32],
+        density: &[f32],
+        kernel: BoundaryKernel,
+        gravity: DVec3,
+    ) -> Vec<f32> {
+        let mut weight = vec![0.0f64; self.len()];
+        let mut sum = vec![0.0f64; self.len()];
+        for (c, list) in self.lists.iter().enumerate() {
+            for k in 0..list.offsets.len().saturating_sub(1) {
+                let i = c * CHUNK + k;
+                let range = list.offsets[k] as usize..list.offsets[k + 1] as usize;
+                for &b in &list.indices[range] {
+                    let b = b as usize;
+                    // `r_bf = x_b - x_f`: along gravity when the fluid lies above.
+                    let r = self.position[b] - fluid[i];
+                    let w = kernel.value(r.as_vec3().length_squared()) as f64;
+                    weight[b] += w;
+                    sum[b] += w * (pressure[i] as f64 + density[i] as f64 * gravity.dot(r));
+                }
+            }
+        }
+        sum.iter()
+            .zip(&weight)
+            .map(|(&s, &w)| if w > 0.0 { (s / w) as f32 } else { 0.0 })
+            .collect()
+    }
+
+    /// The solid each sample belongs to (its index in the scene), and
+    /// whether it is a mirror image across a wall rather than a sample of
+    /// the solid itself.
+    pub fn solid_of_sample(&self, b: usize) -> (usize, bool) {
+        (
+            (self.solid[b] & !IMAGE) as usize,
+            self.solid[b] & IMAGE != 0,
+        )
+    }
+
+    /// Bytes held by the samples, their table and the lists.
+    pub fn allocated_bytes(&self) -> usize {
+        self.sample_bytes()
+            + self
+                .lists
+                .iter()
+                .map(|l| (l.offsets.capacity() + l.indices.capacity()) * size_of::<u32>())
+                .sum::<usize>()
+    }
+
+    /// Bytes held by the samples and their table alone (the part that grows
+    /// with the solids' surface).
+    pub fn sample_bytes(&self) -> usize {
+        self.position.capacity() * size_of::<DVec3>()
+            + (self.volume.capacity() + self.solid.capacity() + self.starts.capacity()) * 4
+            + self.cells.capacity() * size_of::<u64>()
+            + self.table.allocated_bytes()
+    }
+}
+
+/// Boundary samples per fluid spacing along a surface: samples half a
+/// spacing apart make the boundary's density at a fluid particle one
+/// spacing away vary by 0.04 % of its value as the particle slides along
+/// the surface, against 2 % for samples a spacing apart (Wendland, `H = 2`
+/// spacings), which was 1.2 kPa of pressure noise in a tank 0.25 m deep and
+/// kept the fluid over a submerged box from settling.
+pub const SAMPLES_PER_SPACING: f64 = 2.0;
+
+/// The factor on Akinci's volume `1 / sum_k W_bk` that makes a flat solid
+/// hold the lattice of the fill at rest density: a fluid particle one
+/// fluid `spacing` above a plane of samples `spacing / SAMPLES_PER_SPACING`
+/// apart, with the lattice above it, sums to `rho0`. Akinci's volume alone
+/// counts a single layer of samples as if it stood for the whole
+/// half-space, and overshoots (Wendland, `H = 2 spacing`, samples a spacing
+/// apart: `1.51 rho0` at half a spacing, `1.04 rho0` at one spacing, where
+/// the factor is 0.75). With the density so matched, the boundary's
+/// pressure gradient sum at that particle equals the missing fluid's too
+/// (checked numerically to 1e-15 for that kernel and lattice).
+pub fn flat_wall_factor(kernel: BoundaryKernel, spacing: f64) -> f64 {
+    let radius = kernel.radius_squared().sqrt() as f64;
+    let w = |r2: f64| kernel.value(r2 as f32) as f64;
+    let reach = (radius / spacing).ceil() as i64 + 1;
+    let (mut full, mut above) = (0.0, 0.0);
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            for k in -reach..=reach {
+                let term = w(spacing * spacing * (i * i + j * j + k * k) as f64);
+                full += term;
+                if k >= 0 {
+                    above += term;
+                }
+            }
+        }
+    }
+    let b = spacing / SAMPLES_PER_SPACING;
+    let reach = (radius / b).ceil() as i64 + 1;
+    let (mut plane, mut plane_at_one) = (0.0, 0.0);
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            let lateral = b * b * (i * i + j * j) as f64;
+            plane += w(lateral);
+            plane_at_one += w(lateral + spacing * spacing);
+        }
+    }
+    // The fluid's share of rest density is `above / full`, the boundary's
+    // `factor * plane_at_one / plane`.
+    (1.0 - above / full) * plane / plane_at_one
+}
+
+/// The course pair force of a fluid particle of density `rho_i` against a
+/// sample standing for fluid mass `psi` at the particle's own density:
+/// the course pair of `forces::compute` with `rho_j = rho_i` and `v_j` the
+/// solid's (0), its pressure `k (rho_i - rho0)` clamped at 0 so that an
+/// under-dense particle is not pulled into the solid.
+fn course_pair(force: &BoundaryForce, d: Vec3, vi: Vec3, rho_i: f32, psi: f32, rho0: f32) -> Vec3 {
+    let BoundaryForce::Course {
+        kernel,
+        bulk_modulus,
+        viscosity,
+    } = *force
+    else {
+        unreachable!("called for the course model")
+    };
+    let r2 = d.length_squared();
+    if r2 >= kernel.radius_squared {
+        return Vec3::ZERO;
+    }
+    let q = r2.sqrt() / kernel.support_radius;
+    let u = 1.0 - q;
+    let w0 = kernel.pair * psi * u / (rho_i * rho_i);
+    let mut a = -viscosity * w0 * vi;
+    if r2 > 0.0 {
+        a += w0 * bulk_modulus * (rho_i - rho0).max(0.0) * u / q * d;
+    }
+    a
+}
+
+/// The `wcsph` pair term of a fluid particle against a sample (see the
+/// module's doc).
+fn wcsph_pair(
+    force: &BoundaryForce,
+    d: Vec3,
+    vi: Vec3,
+    rho_i: f32,
+    p_i: f32,
+    psi: f32,
+    no_slip: bool,
+) -> Vec3 {
+    let BoundaryForce::Wcsph {
+        kernel,
+        sound_speed,
+        alpha,
+        pressure_scale,
+    } = *force
+    else {
+        unreachable!("called for wcsph")
+    };
+    let r2 = d.length_squared();
+    if r2 == 0.0 || r2 >= kernel.radius_squared {
+        return Vec3::ZERO;
+    }
+    let mut term = pressure_scale * 2.0 * p_i / (rho_i * rho_i);
+    let approach = vi.dot(d);
+    if no_slip && approach < 0.0 {
+        let smoothing = 0.5 * kernel.support_radius;
+        let mu = approach / (r2 + 0.01 * smoothing * smoothing);
+        term += alpha * sound_speed * smoothing * -mu / rho_i;
+    }
+    -(psi * term * kernel.gradient_factor(r2.sqrt())) * d
+}

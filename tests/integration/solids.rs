@@ -1,0 +1,304 @@
+//! Consumes scenes with `[[solid]]` obstacles and produces checks of the
+//! boundary handling: the fill keeps clear of solids, fluid at rest presses
+//! on a submerged box with its weight, flowing fluid never enters a solid,
+//! a mesh sphere acts as the analytic sphere, and bad solids are refused.
+
+use glam::DVec3;
+use sparsph::Simulation;
+use sparsph::kernel::WendlandKernel;
+use sparsph::measure::pressure_at;
+use sparsph::scene::Scene;
+use sparsph::solids::SolidShape;
+
+fn scene(text: &str) -> Scene {
+    Scene::parse(text, "test.toml", "test", &[]).unwrap()
+}
+
+fn refused(text: &str) -> String {
+    Scene::parse(text, "test.toml", "test", &[])
+        .unwrap_err()
+        .to_string()
+}
+
+/// A quasi-2-D tank (5 layers thick), water 0.25 m deep, gravity ramped
+/// over 0.3 s, with a box on the floor 0.08 m high: depth of its top 0.17 m.
+const SUBMERGED_BOX: &str = r#"
+model = "wcsph"
+spacing = 0.01
+lattice = "staggered"
+dt = "auto"
+gravity_ramp = 0.3
+frames = 2
+frame_interval = 0.5
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.4, 0.05]
+[[body]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.25, 0.05]
+[[solid]]
+shape = "box"
+min = [0.1, 0.0, 0.0]
+max = [0.2, 0.08, 0.05]
+"#;
+
+#[test]
+fn the_fill_leaves_half_a_spacing_around_every_solid() {
+    let s = scene(SUBMERGED_BOX);
+    let state = s.initial_state();
+    let solid = &s.solids[0].shape;
+    let closest = state
+        .positions
+        .iter()
+        .map(|&p| solid.signed_distance(p))
+        .fold(f64::MAX, f64::min);
+    assert!(closest >= 0.5 * s.spacing - 1e-9, "closest {closest}");
+    // The box displaces 10 x 8 x 5 lattice cubes of the 30 x 25 x 5.
+    assert_eq!(state.positions.len(), 30 * 25 * 5 - 10 * 8 * 5);
+}
+
+/// The deepest point of any fluid particle inside the solid (m, 0 if none).
+fn penetration(sim: &Simulation, solid: &SolidShape) -> f64 {
+    sim.particles()
+        .position
+        .iter()
+        .map(|&p| -solid.signed_distance(p))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn fluid_at_rest_presses_on_a_submerged_box_with_the_weight_above_it() {
+    let s = scene(SUBMERGED_BOX);
+    let mut sim = Simulation::new(&s);
+    let kernel = WendlandKernel::new(s.support_radius as f32);
+    let probes: Vec<DVec3> = (0..7)
+        .flat_map(|i| {
+            (0..5).map(move |k| DVec3::new(0.12 + 0.01 * i as f64, 0.08, 0.005 + 0.01 * k as f64))
+        })
+        .collect();
+    let (mut top, mut beside, mut n) = (0.0, 0.0, 0.0);
+    // The column above the box rings acoustically (period about 4 L / c0,
+    // 30 ms) after gravity's ramp: average 1 s of it, every 50 ms.
+    for k in 21..=40 {
+        let t = k as f64 * 0.05;
+        while sim.time() < t {
+            sim.step_until(t);
+        }
+        sim.refresh_density();
+        let pressures = sim.pressures();
+        let at = |x: DVec3| pressure_at(&sim, &pressures, &kernel, s.gravity, x);
+        top += probes.iter().map(|&x| at(x)).sum::<f64>() / probes.len() as f64;
+        beside += probes.iter().map(|&x| at(x - DVec3::X * 0.1)).sum::<f64>() / probes.len() as f64;
+        n += 1.0;
+        assert!(penetration(&sim, &s.solids[0].shape) == 0.0);
+    }
+    let weight = 1000.0 * 9.8 * (0.25 - 0.08);
+    let (top, beside) = (top / n / weight, beside / n / weight);
+    println!("box top {top:.4} rho0 g d, the same height beside the box {beside:.4}");
+    assert!((top - 1.0).abs() < 0.05, "box top: {top}");
+    assert!(
+        (top - beside).abs() < 0.03,
+        "{top} against {beside} beside the box"
+    );
+}
+
+/// A column collapsing onto a box obstacle, quasi-2-D.
+fn collapse_onto(solid: &str, model: &str) -> Scene {
+    scene(&format!(
+        r#"
+model = "{model}"
+spacing = 0.01
+lattice = "staggered"
+dt = "auto"
+frames = 2
+frame_interval = 0.4
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.4, 0.05]
+[[body]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.15, 0.3, 0.05]
+{solid}
+"#
+    ))
+}
+
+#[test]
+fn a_collapsing_column_never_enters_the_box_it_hits() {
+    let solid = r#"
+[[solid]]
+shape = "box"
+min = [0.3, 0.0, 0.0]
+max = [0.36, 0.1, 0.05]
+"#;
+    for model in ["wcsph", "course"] {
+        let s = collapse_onto(solid, model);
+        let mut sim = Simulation::new(&s);
+        let mut deepest = 0.0f64;
+        for k in 1..=40 {
+            let t = k as f64 * 0.01;
+            while sim.time() < t {
+                sim.step_until(t);
+            }
+            deepest = deepest.max(penetration(&sim, &s.solids[0].shape));
+        }
+        sim.check_physical().unwrap();
+        // The front reached the box: some fluid lies beyond it, or above it.
+        let past = sim.particles().position.iter().any(|p| p.x > 0.3);
+        assert!(past, "{model}: the flow never reached the box");
+        // The samples lie half a spacing inside the surface: a particle
+        // that reached them would be 0.5 spacings deep.
+        println!(
+            "{model}: deepest {:.3} spacings into the box",
+            deepest / s.spacing
+        );
+        assert!(
+            deepest < 0.35 * s.spacing,
+            "{model}: a particle went {deepest} m into the box"
+        );
+    }
+}
+
+/// A column collapsing in 3-D onto a ball of radius 0.05 m on the floor.
+fn collapse_onto_a_ball(solid: &str) -> Scene {
+    scene(&format!(
+        r#"
+model = "wcsph"
+spacing = 0.01
+lattice = "staggered"
+dt = "auto"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.3, 0.2]
+[[body]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.2, 0.2]
+{solid}
+"#
+    ))
+}
+
+#[test]
+fn a_mesh_sphere_holds_the_flow_as_the_analytic_sphere_does() {
+    let mesh = format!(
+        r#"
+[[solid]]
+shape = "mesh"
+file = "{}/scenes/meshes/sphere.obj"
+scale = 0.5
+translate = [0.25, 0.051, 0.1]
+"#,
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let ball = r#"
+[[solid]]
+shape = "sphere"
+center = [0.25, 0.051, 0.1]
+radius = 0.05
+"#;
+    let centres: Vec<DVec3> = [mesh.as_str(), ball]
+        .iter()
+        .map(|solid| {
+            let mut sim = Simulation::new(&collapse_onto_a_ball(solid));
+            while sim.time() < 0.3 {
+                sim.step_until(0.3);
+            }
+            sim.centre_of_mass()
+        })
+        .collect();
+    let gap = centres[0].distance(centres[1]);
+    // The icosphere's facets lie up to 0.3 mm inside the sphere.
+    assert!(gap < 0.2 * 0.01, "centres of mass {gap} m apart");
+}
+
+#[test]
+fn a_solid_outside_the_domain_is_refused_naming_it() {
+    let text = SUBMERGED_BOX.replace("max = [0.2, 0.08, 0.05]", "max = [0.2, 0.08, 0.5]");
+    let e = refused(&text);
+    assert!(
+        e.contains("solid 0 (box, `solid 0`)") && e.contains("not inside the domain"),
+        "{e}"
+    );
+}
+
+#[test]
+fn solid_keys_of_another_shape_or_bad_sizes_are_refused() {
+    let base = "[[body]]\nshape = \"box\"\nmin = [0.1,0.1,0.1]\nmax = [0.2,0.2,0.2]\n";
+    for (solid, says) in [
+        (
+            "shape = \"sphere\"\ncenter = [0.5,0.5,0.5]\nradius = 0.1\nmin = [0,0,0]",
+            "does not take `min`",
+        ),
+        (
+            "shape = \"sphere\"\ncenter = [0.5,0.5,0.5]\nradius = -0.1",
+            "`radius` must be > 0",
+        ),
+        (
+            "shape = \"cylinder\"\ncenter = [0.5,0.5,0.5]\nradius = 0.1\nlength = 0.2",
+            "needs `axis`",
+        ),
+        (
+            "shape = \"cylinder\"\ncenter = [0.5,0.5,0.5]\naxis = [0,0,0]\nradius = 0.1\nlength = 0.2",
+            "non-zero",
+        ),
+        (
+            "shape = \"box\"\nmin = [0.5,0.5,0.5]\nmax = [0.4,0.6,0.6]",
+            "`max` must exceed `min`",
+        ),
+        (
+            "shape = \"mesh\"\nfile = \"no/such/file.obj\"",
+            "no/such/file.obj",
+        ),
+        ("shape = \"mesh\"\nfile = \"x.ply\"", "x.ply"),
+        (
+            "shape = \"mesh\"\nfile = \"scenes/meshes/sphere.obj\"\nscale = 0",
+            "`scale` must be > 0",
+        ),
+    ] {
+        let e = refused(&format!("{base}[[solid]]\n{solid}\n"));
+        assert!(e.contains(says), "{solid}: {e}");
+        assert!(e.starts_with("test.toml:"), "{e}");
+    }
+}
+
+#[test]
+fn wcsph_fluid_on_a_reflecting_wall_is_refused_with_the_staggered_hint() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/splash.toml"))
+        .unwrap();
+    let e = Scene::parse(
+        &text,
+        "splash.toml",
+        "splash",
+        &["model=wcsph".into(), "lattice=exact".into()],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("body 0") && e.contains("reflecting side") && e.contains("staggered"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_run_that_leaves_the_physical_range_stops_naming_the_particle() {
+    // wcsph with a fixed step far beyond the Courant limit.
+    let text = SUBMERGED_BOX.replace("dt = \"auto\"", "dt = 2e-3");
+    let s = scene(&text);
+    let mut sim = Simulation::new(&s);
+    let mut failed = None;
+    for _ in 0..500 {
+        sim.step();
+        if let Err(e) = sim.check_physical() {
+            failed = Some(e.to_string());
+            break;
+        }
+    }
+    let e = failed.expect("the run should leave the physical range");
+    assert!(
+        e.contains("particle") && e.contains("step") && e.contains("dt"),
+        "{e}"
+    );
+}

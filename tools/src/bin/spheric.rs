@@ -1,0 +1,169 @@
+//! Consumes `scenes/spheric_test2.toml` and the experiment's traces in
+//! `tests/data/spheric_test2.csv` and produces the SPHERIC Test 2
+//! comparison: the probes sampled every millisecond (`spheric.csv`), the
+//! figures on the terminal (H2 and H4 mean absolute errors, P1's first
+//! peak), and `spheric_test2.svg`, H2, H4 and P1 against the experiment.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Parser;
+use plotters::prelude::*;
+use sparsph::Scene;
+use sparsph::measure::spheric::{self, Row, Sample};
+
+/// Run SPHERIC Test 2 and compare it with the MARIN experiment.
+#[derive(Parser)]
+#[command(
+    about,
+    after_help = "Example:\n  cargo run --release -p sparsph-tools --bin spheric -- --out out/spheric"
+)]
+struct Args {
+    /// Folder for the CSV and the plot.
+    #[arg(long, default_value = "out/spheric")]
+    out: PathBuf,
+    /// The scene.
+    #[arg(long, default_value = "scenes/spheric_test2.toml")]
+    scene: PathBuf,
+    /// The experiment's traces.
+    #[arg(long, default_value = "tests/data/spheric_test2.csv")]
+    data: PathBuf,
+    /// Simulated time (s).
+    #[arg(long, default_value_t = 6.0)]
+    until: f64,
+    /// Sampling interval of the probes (s).
+    #[arg(long, default_value_t = 0.001)]
+    every: f64,
+    /// Scene overrides, as `sparsph run --set` (e.g. `spacing=0.04`).
+    #[arg(long = "set")]
+    overrides: Vec<String>,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let scene = Scene::from_file(&args.scene, &args.overrides)?;
+    let text = std::fs::read_to_string(&args.data)
+        .with_context(|| format!("reading {}", args.data.display()))?;
+    let experiment = spheric::parse_experiment(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.data.display()))?;
+    std::fs::create_dir_all(&args.out)?;
+    let started = Instant::now();
+    let samples = spheric::run(&scene, args.until, args.every);
+    let wall = started.elapsed().as_secs_f64();
+    let figures = spheric::compare(&samples, &experiment);
+    write_csv(&args.out.join("spheric.csv"), &samples)?;
+    plot(&args.out.join("spheric_test2.svg"), &samples, &experiment)?;
+    println!(
+        "spheric_test2: {} particles at spacing {} m, {:.1} s simulated in {wall:.0} s wall",
+        scene.initial_state().positions.len(),
+        scene.spacing,
+        args.until
+    );
+    println!(
+        "H2 MAE {:.4} m, H4 MAE {:.4} m; P1 first peak {:.0} Pa at {:.3} s (experiment {:.0} Pa \
+         at {:.3} s)",
+        figures.height_mae[0],
+        figures.height_mae[1],
+        figures.p1_peak.1,
+        figures.p1_peak.0,
+        figures.p1_peak_experiment.1,
+        figures.p1_peak_experiment.0
+    );
+    Ok(())
+}
+
+fn write_csv(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
+    let mut csv = String::from("t,P1,P2,P3,P4,H1,H2,H3,H4\n");
+    for s in samples {
+        write!(csv, "{:.4}", s.time)?;
+        for v in s.pressure.iter().chain(&s.height) {
+            write!(csv, ",{v:.5}")?;
+        }
+        csv.push('\n');
+    }
+    std::fs::write(path, csv).with_context(|| format!("writing {}", path.display()))
+}
+
+type Experiment = [Row];
+/// One panel of the plot: a probe, simulated and measured.
+struct Panel {
+    title: &'static str,
+    y_label: &'static str,
+    ys: (f64, f64),
+    simulated: fn(&Sample) -> f64,
+    measured: fn(&Row) -> f64,
+}
+
+fn plot(path: &Path, samples: &[Sample], experiment: &Experiment) -> anyhow::Result<()> {
+    let root = SVGBackend::new(path, (1200, 380)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let areas = root.split_evenly((1, 3));
+    let panels = [
+        Panel {
+            title: "H2 (x = 0.992 m)",
+            y_label: "height (m)",
+            ys: (0.0, 0.6),
+            simulated: |s| s.height[1],
+            measured: |r| r.2[1],
+        },
+        Panel {
+            title: "H4 (x = 2.638 m)",
+            y_label: "height (m)",
+            ys: (0.0, 0.6),
+            simulated: |s| s.height[3],
+            measured: |r| r.2[3],
+        },
+        Panel {
+            title: "P1 (box face, z = 0.021 m)",
+            y_label: "pressure (kPa)",
+            ys: (-2.0, 16.0),
+            simulated: |s| s.pressure[0] / 1e3,
+            measured: |r| r.1[0] / 1e3,
+        },
+    ];
+    let until = samples.last().map_or(0.0, |s| s.time);
+    for (area, panel) in areas.iter().zip(panels) {
+        let (ys, simulated, measured) = (panel.ys, panel.simulated, panel.measured);
+        let mut chart = ChartBuilder::on(area)
+            .caption(panel.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0.0..until, ys.0..ys.1)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(panel.y_label)
+            .draw()?;
+        chart
+            .draw_series(LineSeries::new(
+                experiment
+                    .iter()
+                    .filter(|r| r.0 <= until)
+                    .map(|r| (r.0, measured(r))),
+                BLACK.stroke_width(1),
+            ))?
+            .label("Kleefsman et al. 2005")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        let blue = RGBColor(31, 119, 180);
+        chart
+            .draw_series(LineSeries::new(
+                samples.iter().map(|s| (s.time, simulated(s))),
+                blue.stroke_width(2),
+            ))?
+            .label("sparsph wcsph")
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2))
+            });
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
