@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::hash::stats::Stats;
 use crate::io::checkpoint;
 use crate::io::series::Series;
-use crate::io::vtk::{Frame, read_vtu, write_vtu};
+use crate::io::vtk::{Frame, Surface, read_vtu, write_surface_vtu, write_vtu};
 use crate::io::write_atomic;
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
@@ -116,8 +116,10 @@ pub fn run(
     })?;
     prepare_folder(out, &scene.name, settings.force)?;
     let sim = Simulation::new(scene);
+    let mut series = Series::new(out, &format!("{}.pvd", scene.name));
+    write_solids(scene, out, &mut series)?;
     let output = Output {
-        series: Series::new(out, &format!("{}.pvd", scene.name)),
+        series,
         hash_csv: settings
             .options
             .hash_stats
@@ -192,7 +194,8 @@ pub fn resume(
         sim.count_lookups(true);
     }
     let frame = header.frame;
-    let series = restored_series(out, scene, frame)?;
+    let mut series = restored_series(out, scene, frame)?;
+    write_solids(scene, out, &mut series)?;
     let hash_csv = if settings.options.hash_stats {
         Some(restored_hash_csv(out, &scene.name, frame))
     } else {
@@ -346,6 +349,39 @@ fn restored_hash_csv(out: &Path, name: &str, frame: u32) -> String {
     csv
 }
 
+/// The file the solids of scene `name` are written to.
+pub fn solids_file_name(name: &str) -> String {
+    format!("{name}_solids.vtu")
+}
+
+/// Writes the scene's solids, triangulated, as one `.vtu` (cell array
+/// `solid`: the solid's number in the scene) and lists it in `series`
+/// beside every frame, so ParaView shows fluid and solids together. Solids
+/// are static: the file is written once per run (again on resume, with the
+/// same bytes). Nothing is written for a scene without solids.
+fn write_solids(scene: &Scene, out: &Path, series: &mut Series) -> Result<()> {
+    if scene.solids.is_empty() {
+        return Ok(());
+    }
+    let (mut vertices, mut triangles, mut solid) = (Vec::new(), Vec::new(), Vec::new());
+    for (k, s) in scene.solids.iter().enumerate() {
+        let mesh = s.shape.triangles();
+        let base = vertices.len() as u32;
+        vertices.extend_from_slice(&mesh.vertices);
+        triangles.extend(mesh.triangles.iter().map(|t| t.map(|v| v + base)));
+        solid.extend(std::iter::repeat_n(k as u32, mesh.triangles.len()));
+    }
+    let file = solids_file_name(&scene.name);
+    let surface = Surface {
+        vertices: &vertices,
+        triangles: &triangles,
+        solid: &solid,
+    };
+    write_surface_vtu(&out.join(&file), &surface)?;
+    series.add_static(&file);
+    Ok(())
+}
+
 /// True for the files a run of scene `name` writes.
 fn written_by_sparsph(file: &str, name: &str) -> bool {
     let file = file
@@ -361,6 +397,7 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
     };
     rest == ".pvd"
         || rest == "_hash.csv"
+        || rest == "_solids.vtu"
         || rest.strip_prefix('_').is_some_and(|r| digits(r, ".vtu"))
         || rest
             .strip_prefix("_checkpoint_")

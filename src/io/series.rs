@@ -1,5 +1,6 @@
-//! Consumes the time and file name of each frame as it is written and produces a ParaView `.pvd`
-//! collection listing them, rewritten atomically after every frame; reads such a file back.
+//! Consumes the time and file name of each frame as it is written (and the files of parts that do
+//! not change, such as static solids) and produces a ParaView `.pvd` collection listing them,
+//! rewritten atomically after every frame; reads such a file back.
 
 use std::path::{Path, PathBuf};
 
@@ -14,6 +15,9 @@ pub struct Series {
     dir: PathBuf,
     pvd_name: String,
     entries: Vec<(f64, String)>,
+    /// Files listed at every frame's time as parts 1, 2, ...: parts that do
+    /// not change (the static solids), so ParaView shows them at every time.
+    statics: Vec<String>,
 }
 
 impl Series {
@@ -23,7 +27,20 @@ impl Series {
             dir: dir.to_path_buf(),
             pvd_name: pvd_name.to_string(),
             entries: Vec::new(),
+            statics: Vec::new(),
         }
+    }
+
+    /// Lists `file_name` beside every frame from now on, as the next part.
+    pub fn add_static(&mut self, file_name: &str) {
+        if !self.statics.iter().any(|f| f == file_name) {
+            self.statics.push(file_name.to_string());
+        }
+    }
+
+    /// The files listed beside every frame (see [`Series::add_static`]).
+    pub fn statics(&self) -> &[String] {
+        &self.statics
     }
 
     /// A collection that already lists `entries` (time, file name); nothing
@@ -33,6 +50,7 @@ impl Series {
             dir: dir.to_path_buf(),
             pvd_name: pvd_name.to_string(),
             entries,
+            statics: Vec::new(),
         }
     }
 
@@ -68,14 +86,15 @@ impl Series {
         &self.entries
     }
 
-    /// Parses an existing `.pvd` file: every `<DataSet timestep=".." file=".."/>` element in
-    /// order. The folder of the returned series is that of `path`.
+    /// Parses an existing `.pvd` file: every `<DataSet timestep=".." file=".."/>` element of
+    /// part 0 (or without a part) in order, the frames; the files of other parts are its
+    /// statics. The folder of the returned series is that of `path`.
     ///
     /// Fails with [`Error::Io`] when the file cannot be read and with [`Error::Vtk`] (naming
     /// the file) when it is not such a collection.
     pub fn read(path: &Path) -> Result<Series> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let entries = parse_collection(&text).map_err(|message| Error::Vtk {
+        let (entries, statics) = parse_collection(&text).map_err(|message| Error::Vtk {
             path: path.to_path_buf(),
             message,
         })?;
@@ -87,6 +106,7 @@ impl Series {
             dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             pvd_name,
             entries,
+            statics,
         })
     }
 
@@ -101,17 +121,28 @@ impl Series {
                 "    <DataSet timestep=\"{time}\" group=\"\" part=\"0\" file=\"{}\"/>\n",
                 escape_attribute(file)
             ));
+            for (part, file) in self.statics.iter().enumerate() {
+                xml.push_str(&format!(
+                    "    <DataSet timestep=\"{time}\" group=\"\" part=\"{}\" file=\"{}\"/>\n",
+                    part + 1,
+                    escape_attribute(file)
+                ));
+            }
         }
         xml.push_str("  </Collection>\n</VTKFile>\n");
         xml
     }
 }
 
-fn parse_collection(text: &str) -> std::result::Result<Vec<(f64, String)>, String> {
+/// The frames (part 0) and the static parts' files of a collection.
+type Collection = (Vec<(f64, String)>, Vec<String>);
+
+fn parse_collection(text: &str) -> std::result::Result<Collection, String> {
     if !text.contains("<Collection") {
         return Err("not a ParaView collection: no <Collection> element".to_string());
     }
     let mut entries = Vec::new();
+    let mut statics: Vec<String> = Vec::new();
     let mut rest = text;
     while let Some(at) = rest.find("<DataSet") {
         let tag = parse_tag(&rest[at + "<DataSet".len()..])?;
@@ -123,15 +154,37 @@ fn parse_collection(text: &str) -> std::result::Result<Vec<(f64, String)>, Strin
         let time = timestep.trim().parse::<f64>().map_err(|_| {
             format!("DataSet {number} (`{file}`) has timestep=\"{timestep}\", not a number")
         })?;
-        entries.push((time, file.to_string()));
+        match get("part").map(str::trim) {
+            None | Some("0") => entries.push((time, file.to_string())),
+            Some(_) if statics.iter().any(|f| f == file) => {}
+            Some(_) => statics.push(file.to_string()),
+        }
         rest = tag.after;
     }
-    Ok(entries)
+    Ok((entries, statics))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn static_parts_are_listed_at_every_frame_and_read_back_apart_from_the_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut series = Series::new(dir.path(), "run.pvd");
+        series.add_static("run_solids.vtu");
+        series.add_static("run_solids.vtu");
+        series.push(0.0, "run_0000.vtu").unwrap();
+        series.push(0.5, "run_0001.vtu").unwrap();
+        let text = std::fs::read_to_string(series.path()).unwrap();
+        assert_eq!(
+            text.matches("part=\"1\" file=\"run_solids.vtu\"").count(),
+            2
+        );
+        let back = Series::read(&series.path()).unwrap();
+        assert_eq!(back.entries(), series.entries());
+        assert_eq!(back.statics(), ["run_solids.vtu"]);
+    }
 
     #[test]
     fn pvd_lists_every_pushed_frame_with_its_time_and_reads_back() {

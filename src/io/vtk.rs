@@ -259,6 +259,107 @@ fn encode_frame(out: &mut dyn Write, frame: &Frame) -> std::io::Result<()> {
     )
 }
 
+/// A triangle surface to write as its own `.vtu` (the solids of a scene).
+#[derive(Debug, Clone, Copy)]
+pub struct Surface<'a> {
+    /// Vertex positions (m).
+    pub vertices: &'a [DVec3],
+    /// Triangles as indices into `vertices`.
+    pub triangles: &'a [[u32; 3]],
+    /// A number per triangle, written as the cell array `solid` (which solid
+    /// of the scene it belongs to).
+    pub solid: &'a [u32],
+}
+
+/// VTK's cell type code of a triangle.
+const VTK_TRIANGLE: u8 = 5;
+
+/// Writes `surface` to `path` as a binary `.vtu` of triangles with the cell
+/// array `solid`, atomically. Fails with [`Error::Vtk`] when the arrays do
+/// not fit together (an index out of range, a count beyond `u32`).
+pub fn write_surface_vtu(path: &Path, surface: &Surface) -> Result<()> {
+    let (n, t) = (surface.vertices.len(), surface.triangles.len());
+    let bad = surface.triangles.iter().flatten().any(|&v| v as usize >= n);
+    if bad || surface.solid.len() != t || u32::try_from(3 * t).is_err() {
+        return Err(vtk_error(
+            path,
+            format!(
+                "a surface of {n} vertices, {t} triangles and {} solid numbers does not fit together",
+                surface.solid.len()
+            ),
+        ));
+    }
+    write_atomic(path, |out| encode_surface(out, surface))
+}
+
+fn encode_surface(out: &mut dyn Write, surface: &Surface) -> std::io::Result<()> {
+    let (n, t) = (surface.vertices.len(), surface.triangles.len());
+    write!(
+        out,
+        "<?xml version=\"1.0\"?>\n\
+         <VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
+         header_type=\"UInt64\">\n  <UnstructuredGrid>\n    \
+         <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{t}\">\n      <CellData Scalars=\"solid\">\n"
+    )?;
+    let indent = "        ";
+    data_array(
+        out,
+        &format!("{indent}<DataArray type=\"UInt32\" Name=\"solid\" format=\"binary\">"),
+        4 * t,
+        |b| {
+            surface
+                .solid
+                .iter()
+                .try_for_each(|s| b.push(&s.to_le_bytes()))
+        },
+    )?;
+    write!(out, "      </CellData>\n      <Points>\n")?;
+    data_array(
+        out,
+        &format!(
+            "{indent}<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" \
+             format=\"binary\">"
+        ),
+        24 * n,
+        |b| {
+            surface
+                .vertices
+                .iter()
+                .flat_map(|p| p.to_array())
+                .try_for_each(|c| b.push(&c.to_le_bytes()))
+        },
+    )?;
+    write!(out, "      </Points>\n      <Cells>\n")?;
+    data_array(
+        out,
+        &format!("{indent}<DataArray type=\"UInt32\" Name=\"connectivity\" format=\"binary\">"),
+        12 * t,
+        |b| {
+            surface
+                .triangles
+                .iter()
+                .flatten()
+                .try_for_each(|v| b.push(&v.to_le_bytes()))
+        },
+    )?;
+    data_array(
+        out,
+        &format!("{indent}<DataArray type=\"UInt32\" Name=\"offsets\" format=\"binary\">"),
+        4 * t,
+        |b| (1..=t as u32).try_for_each(|i| b.push(&(3 * i).to_le_bytes())),
+    )?;
+    data_array(
+        out,
+        &format!("{indent}<DataArray type=\"UInt8\" Name=\"types\" format=\"binary\">"),
+        t,
+        |b| (0..t).try_for_each(|_| b.push(&[VTK_TRIANGLE])),
+    )?;
+    write!(
+        out,
+        "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n"
+    )
+}
+
 /// Writes `open`, the base64 of the UInt64 byte count followed by `byte_len` bytes pushed by
 /// `fill`, and the closing tag.
 fn data_array(

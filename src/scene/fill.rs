@@ -181,24 +181,21 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
     let mut counts = vec![0usize; scene.bodies.len()];
     walk(scene, |b, p| {
         if let Some(side) = on_a_wall(scene, p) {
+            let hint = if scene.lattice == Lattice::Staggered {
+                "choose a spacing that divides the domain's extent on that axis, or move the body \
+                 half a spacing in"
+            } else {
+                "use `lattice = \"staggered\"` (half a spacing from the walls) or move the body \
+                 half a spacing in"
+            };
             return Err(FillError {
                 body: b,
                 message: format!(
                     "body {b} puts fluid at {}, less than half a spacing ({} m) from the \
                      reflecting side {side}: with `wcsph` a particle there sits on its own mirror \
-                     image; use `lattice = \"staggered\"` (half a spacing from the walls) or \
-                     move the body half a spacing in",
+                     image; {hint}",
                     Vector(p),
                     Num(0.5 * scene.spacing)
-                ),
-            });
-        }
-        if let Some(other) = scene.bodies[..b].iter().position(|o| o.shape.contains(p)) {
-            return Err(FillError {
-                body: b,
-                message: format!(
-                    "body {b} overlaps body {other} (both contain {})",
-                    Vector(p)
                 ),
             });
         }

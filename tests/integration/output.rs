@@ -37,7 +37,7 @@ fn pvd_lists_every_frame_with_its_time_and_each_frame_reads_back() {
         &RunSettings::default(),
         |frame, sim: &Simulation| {
             if frame == scene.frames - 1 {
-                last = Some(sim.particles().clone());
+                last = Some((sim.particles().clone(), sim.pressures()));
             }
         },
     )
@@ -60,11 +60,12 @@ fn pvd_lists_every_frame_with_its_time_and_each_frame_reads_back() {
         assert!(ids.iter().copied().eq(0..3380), "every id once");
         assert!(frame.densities.iter().all(|&d| d > 500.0 && d < 2000.0));
     }
-    let last = last.unwrap();
+    let (last, pressures) = last.unwrap();
     let frame = read_vtu(&dir.path().join(frame_file_name("dam_break", 3))).unwrap();
     assert_eq!(frame.positions, last.position, "positions bit-exact");
     assert_eq!(frame.velocities, last.velocity);
     assert_eq!(frame.densities, last.density);
+    assert_eq!(frame.pressures, pressures, "the model's pressure, Pa");
     assert_eq!(frame.ids, last.id);
 }
 

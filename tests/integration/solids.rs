@@ -5,8 +5,10 @@
 
 use glam::DVec3;
 use sparsph::Simulation;
+use sparsph::io::series::Series;
 use sparsph::kernel::WendlandKernel;
 use sparsph::measure::pressure_at;
+use sparsph::run::{RunSettings, frame_file_name, run, solids_file_name};
 use sparsph::scene::Scene;
 use sparsph::solids::SolidShape;
 
@@ -301,4 +303,51 @@ fn a_run_that_leaves_the_physical_range_stops_naming_the_particle() {
         e.contains("particle") && e.contains("step") && e.contains("dt"),
         "{e}"
     );
+}
+
+fn run_on(scene: &Scene, out: &std::path::Path, threads: usize) {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| run(scene, out, &RunSettings::default(), |_, _| {}))
+        .unwrap();
+}
+
+#[test]
+fn a_run_with_solids_lists_their_surface_beside_every_frame_on_any_thread_count() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/spheric_test2.toml");
+    let overrides = [
+        "spacing=0.07".into(),
+        "frames=3".into(),
+        "frame_interval=0.02".into(),
+    ];
+    let scene = Scene::from_file(std::path::Path::new(path), &overrides).unwrap();
+    let one = tempfile::tempdir().unwrap();
+    let two = tempfile::tempdir().unwrap();
+    run_on(&scene, one.path(), 1);
+    run_on(&scene, two.path(), 2);
+    let series = Series::read(&one.path().join("spheric_test2.pvd")).unwrap();
+    assert_eq!(series.entries().len(), 3);
+    assert_eq!(series.statics(), [solids_file_name("spheric_test2")]);
+    let text = std::fs::read_to_string(series.path()).unwrap();
+    assert_eq!(text.matches("part=\"1\"").count(), 3, "{text}");
+    // The box as 12 triangles, read back by vtkio.
+    let solids = one.path().join(solids_file_name("spheric_test2"));
+    let vtk = vtkio::Vtk::import(&solids).unwrap();
+    let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+        panic!("not an UnstructuredGrid")
+    };
+    let piece = pieces[0].load_piece_data(None).unwrap();
+    assert_eq!(piece.num_points(), 8);
+    assert_eq!(
+        piece.cells.types,
+        vec![vtkio::model::CellType::Triangle; 12]
+    );
+    for k in 0..3 {
+        let name = frame_file_name("spheric_test2", k);
+        let a = std::fs::read(one.path().join(&name)).unwrap();
+        let b = std::fs::read(two.path().join(&name)).unwrap();
+        assert!(a == b, "{name} differs between 1 and 2 threads");
+    }
 }
