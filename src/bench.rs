@@ -46,6 +46,12 @@ pub struct StepReport {
     /// Peak resident memory of the whole process (bytes), where the system
     /// tells it (Linux `VmHWM`).
     pub peak_rss_bytes: Option<u64>,
+    /// Boundary samples of the solids (none without solids), counted apart
+    /// from the fluid particles.
+    pub boundary_samples: usize,
+    /// Bytes the boundary samples and their cell table hold, per sample
+    /// (0 without solids); their lists are in `allocated_bytes`.
+    pub boundary_bytes_per_sample: f64,
     /// Occupied cells of the hash.
     pub cells: usize,
     /// Capacity of the cell table.
@@ -118,6 +124,10 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
         allocated_bytes: allocated,
         allocated_bytes_per_particle: allocated as f64 / particles.max(1) as f64,
         peak_rss_bytes: peak_rss_bytes(),
+        boundary_samples: sim.boundary().map_or(0, |b| b.len()),
+        boundary_bytes_per_sample: sim
+            .boundary()
+            .map_or(0.0, |b| b.sample_bytes() as f64 / b.len().max(1) as f64),
         cells: sim.hash().cells().len(),
         table_capacity: sim.hash().table().capacity(),
         domain_volume: (scene.domain.max - scene.domain.min).element_product(),

@@ -173,6 +173,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     ))
                     .unwrap_or_default()
             );
+            if report.boundary_samples > 0 {
+                println!(
+                    "solids: {} boundary samples, {:.1} B/sample",
+                    report.boundary_samples, report.boundary_bytes_per_sample
+                );
+            }
             let t = &report.stages;
             println!(
                 "stages (ms, medians): sort {:.3}, table {:.3}, neighbours {:.3}, density {:.3}, \

@@ -302,6 +302,29 @@ impl TriMesh {
         best_squared.sqrt()
     }
 
+    /// The unit normal, as wound, of the triangle nearest to `p` (outward
+    /// when [`TriMesh::signed_volume`] is positive), by the search of
+    /// [`TriMesh::distance`]; zero for a mesh without triangles. Where two
+    /// triangles are equally near (an edge), the first in order.
+    pub fn normal_near(&self, p: DVec3) -> DVec3 {
+        let (mut best_squared, mut normal) = (f64::INFINITY, DVec3::ZERO);
+        for &t in &self.triangles {
+            let [a, b, c] = self.corners(t);
+            let gap = (a.min(b).min(c) - p)
+                .max(p - a.max(b).max(c))
+                .max(DVec3::ZERO);
+            if gap.length_squared() >= best_squared {
+                continue;
+            }
+            let d = p.distance_squared(closest_point_on_triangle(p, a, b, c));
+            if d < best_squared {
+                best_squared = d;
+                normal = (b - a).cross(c - a).normalize_or_zero();
+            }
+        }
+        normal
+    }
+
     /// Points on the surface about `spacing` (m) apart, in triangle order:
     /// for each triangle, its vertices not yet sampled; its edges not yet
     /// sampled (a shared edge once, by its sorted vertex pair), each divided

@@ -7,6 +7,7 @@ pub mod boundary;
 pub mod mesh;
 
 use glam::{DQuat, DVec3};
+use rayon::prelude::*;
 
 use mesh::TriMesh;
 
@@ -212,23 +213,14 @@ impl SolidShape {
                 length: (length - spacing).max(0.0),
             }
             .sample_surface(apart),
-            SolidShape::Mesh(_) => self
-                .sample_surface(apart)
-                .into_iter()
-                .map(|p| p - inset * self.outward_normal(p, 1e-3 * spacing))
-                .collect(),
+            SolidShape::Mesh(m) => {
+                let flip = if m.signed_volume() < 0.0 { -1.0 } else { 1.0 };
+                m.sample_surface(apart)
+                    .into_par_iter()
+                    .map(|p| p - inset * flip * m.normal_near(p))
+                    .collect()
+            }
         }
-    }
-
-    /// The outward unit normal at `p` on the surface: the central
-    /// difference of the signed distance over `step`.
-    fn outward_normal(&self, p: DVec3, step: f64) -> DVec3 {
-        let axis = |a: usize| {
-            let mut e = DVec3::ZERO;
-            e[a] = step;
-            self.signed_distance(p + e) - self.signed_distance(p - e)
-        };
-        DVec3::new(axis(0), axis(1), axis(2)).normalize_or_zero()
     }
 
     /// A triangulation of the surface, for the output: exact for boxes and
