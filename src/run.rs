@@ -13,6 +13,7 @@ use crate::io::vtk::{Frame, Surface, read_vtu, write_surface_vtu, write_vtu};
 use crate::io::write_atomic;
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
+use crate::solids::Solid;
 
 /// What a finished run did.
 #[derive(Clone, Debug)]
@@ -195,6 +196,11 @@ pub fn resume(
     }
     let frame = header.frame;
     let mut series = restored_series(out, scene, frame)?;
+    if scene.solids.iter().any(|s| !s.motion.is_static()) {
+        for k in 0..series.entries().len() {
+            series.set_parts(k, vec![moving_solids_file_name(&scene.name, k as u32)]);
+        }
+    }
     write_solids(scene, out, &mut series)?;
     let hash_csv = if settings.options.hash_stats {
         Some(restored_hash_csv(out, &scene.name, frame))
@@ -250,14 +256,7 @@ fn drive(
         }
         sim.check_physical()?;
         let stats = output.hash_csv.as_ref().map(|_| sim.hash_stats());
-        write_frame(
-            &sim,
-            out,
-            &scene.name,
-            frame,
-            stats.as_ref(),
-            &mut output.series,
-        )?;
+        write_frame(&sim, out, scene, frame, stats.as_ref(), &mut output.series)?;
         if let (Some(csv), Some(stats)) = (output.hash_csv.as_mut(), &stats) {
             csv.push_str(&format!("{frame},{:.9},{}\n", sim.time(), stats.csv_row()));
             write_atomic(&out.join(hash_stats_file_name(&scene.name)), |w| {
@@ -354,32 +353,55 @@ pub fn solids_file_name(name: &str) -> String {
     format!("{name}_solids.vtu")
 }
 
-/// Writes the scene's solids, triangulated, as one `.vtu` (cell array
-/// `solid`: the solid's number in the scene) and lists it in `series`
-/// beside every frame, so ParaView shows fluid and solids together. Solids
-/// are static: the file is written once per run (again on resume, with the
-/// same bytes). Nothing is written for a scene without solids.
-fn write_solids(scene: &Scene, out: &Path, series: &mut Series) -> Result<()> {
-    if scene.solids.is_empty() {
-        return Ok(());
-    }
+/// The file the moving solids of scene `name` are written to at `frame`.
+pub fn moving_solids_file_name(name: &str, frame: u32) -> String {
+    format!("{name}_solids_{frame:04}.vtu")
+}
+
+/// Writes the solids that `keep` selects, triangulated and moved to time
+/// `t`, as one `.vtu` at `path` (cell array `solid`: the solid's number in
+/// the scene).
+fn write_surfaces(scene: &Scene, path: &Path, t: f64, keep: impl Fn(&Solid) -> bool) -> Result<()> {
     let (mut vertices, mut triangles, mut solid) = (Vec::new(), Vec::new(), Vec::new());
-    for (k, s) in scene.solids.iter().enumerate() {
-        let mesh = s.shape.triangles();
+    for (k, s) in scene.solids.iter().enumerate().filter(|(_, s)| keep(s)) {
+        let mesh = s.motion.moved(&s.shape.triangles(), t);
         let base = vertices.len() as u32;
         vertices.extend_from_slice(&mesh.vertices);
         triangles.extend(mesh.triangles.iter().map(|t| t.map(|v| v + base)));
         solid.extend(std::iter::repeat_n(k as u32, mesh.triangles.len()));
     }
-    let file = solids_file_name(&scene.name);
     let surface = Surface {
         vertices: &vertices,
         triangles: &triangles,
         solid: &solid,
     };
-    write_surface_vtu(&out.join(&file), &surface)?;
+    write_surface_vtu(path, &surface)
+}
+
+/// Writes the scene's static solids as one `.vtu` and lists it in `series`
+/// beside every frame, so ParaView shows fluid and solids together. It is
+/// written once per run (again on resume, with the same bytes); nothing is
+/// written without static solids.
+fn write_solids(scene: &Scene, out: &Path, series: &mut Series) -> Result<()> {
+    if !scene.solids.iter().any(|s| s.motion.is_static()) {
+        return Ok(());
+    }
+    let file = solids_file_name(&scene.name);
+    write_surfaces(scene, &out.join(&file), 0.0, |s| s.motion.is_static())?;
     series.add_static(&file);
     Ok(())
+}
+
+/// Writes the scene's moving solids where they are at frame `frame` (time
+/// `t`) and returns the file to list beside that frame (none without
+/// moving solids).
+fn write_moving_solids(scene: &Scene, out: &Path, frame: u32, t: f64) -> Result<Vec<String>> {
+    if scene.solids.iter().all(|s| s.motion.is_static()) {
+        return Ok(Vec::new());
+    }
+    let file = moving_solids_file_name(&scene.name, frame);
+    write_surfaces(scene, &out.join(&file), t, |s| !s.motion.is_static())?;
+    Ok(vec![file])
 }
 
 /// True for the files a run of scene `name` writes.
@@ -398,6 +420,9 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
     rest == ".pvd"
         || rest == "_hash.csv"
         || rest == "_solids.vtu"
+        || rest
+            .strip_prefix("_solids_")
+            .is_some_and(|r| digits(r, ".vtu"))
         || rest.strip_prefix('_').is_some_and(|r| digits(r, ".vtu"))
         || rest
             .strip_prefix("_checkpoint_")
@@ -478,11 +503,13 @@ pub fn advance_to_frame(sim: &mut Simulation, scene: &Scene, frame: u32) -> u64 
 fn write_frame(
     sim: &Simulation,
     out: &Path,
-    name: &str,
+    scene: &Scene,
     frame: u32,
     stats: Option<&Stats>,
     series: &mut Series,
 ) -> Result<()> {
+    let name = scene.name.as_str();
+    let parts = write_moving_solids(scene, out, frame, sim.time())?;
     let p = sim.particles();
     let pressures = sim.pressures();
     let file = frame_file_name(name, frame);
@@ -515,5 +542,5 @@ fn write_frame(
             field_data: &fields,
         },
     )?;
-    series.push(sim.time(), &file)
+    series.push_with(sim.time(), &file, parts)
 }

@@ -498,6 +498,11 @@ impl Simulation {
                     self.hash.set_geometry(self.skin.without);
                 }
                 self.search();
+            } else if let Some(boundary) = self.boundary.as_mut().filter(|b| b.moves()) {
+                // Moving solids: their samples move every step, so their
+                // lists are searched every step (the fluid's are kept).
+                boundary.move_to(self.time);
+                boundary.search(&self.particles.position);
             }
             self.compute_density();
         }
@@ -576,6 +581,9 @@ impl Simulation {
             self.neighbors.rebuild(&self.hash, &self.particles.position);
         }
         if let Some(boundary) = &mut self.boundary {
+            if boundary.moves() {
+                boundary.move_to(self.time);
+            }
             boundary.search(&self.particles.position);
         }
         if self.skin.in_use() {

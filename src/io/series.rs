@@ -18,6 +18,9 @@ pub struct Series {
     /// Files listed at every frame's time as parts 1, 2, ...: parts that do
     /// not change (the static solids), so ParaView shows them at every time.
     statics: Vec<String>,
+    /// For each entry, the files of its own further parts (the moving
+    /// solids at that frame), listed after the statics.
+    parts: Vec<Vec<String>>,
 }
 
 impl Series {
@@ -28,6 +31,7 @@ impl Series {
             pvd_name: pvd_name.to_string(),
             entries: Vec::new(),
             statics: Vec::new(),
+            parts: Vec::new(),
         }
     }
 
@@ -49,9 +53,23 @@ impl Series {
         Series {
             dir: dir.to_path_buf(),
             pvd_name: pvd_name.to_string(),
+            parts: vec![Vec::new(); entries.len()],
             entries,
             statics: Vec::new(),
         }
+    }
+
+    /// Sets the further parts listed with entry `k` (see [`Series::push_with`]).
+    ///
+    /// # Panics
+    /// When there is no entry `k`.
+    pub fn set_parts(&mut self, k: usize, files: Vec<String>) {
+        self.parts[k] = files;
+    }
+
+    /// The further parts listed with each entry.
+    pub fn parts(&self) -> &[Vec<String>] {
+        &self.parts
     }
 
     /// The path of the `.pvd` file.
@@ -66,6 +84,13 @@ impl Series {
     /// dropped again, so [`entries`](Series::entries) keeps matching the file. A non-finite time
     /// is an [`Error::Vtk`]; a failed write an [`Error::Io`].
     pub fn push(&mut self, time: f64, file_name: &str) -> Result<()> {
+        self.push_with(time, file_name, Vec::new())
+    }
+
+    /// Like [`Series::push`], listing `parts` (file names) beside the frame
+    /// at its time, after the statics: a moving solid's surface at that
+    /// frame.
+    pub fn push_with(&mut self, time: f64, file_name: &str, parts: Vec<String>) -> Result<()> {
         let path = self.path();
         if !time.is_finite() {
             return Err(Error::Vtk {
@@ -74,9 +99,11 @@ impl Series {
             });
         }
         self.entries.push((time, file_name.to_string()));
+        self.parts.push(parts);
         let written = write_atomic(&path, |out| out.write_all(self.to_xml().as_bytes()));
         if written.is_err() {
             self.entries.pop();
+            self.parts.pop();
         }
         written
     }
@@ -87,14 +114,15 @@ impl Series {
     }
 
     /// Parses an existing `.pvd` file: every `<DataSet timestep=".." file=".."/>` element of
-    /// part 0 (or without a part) in order, the frames; the files of other parts are its
-    /// statics. The folder of the returned series is that of `path`.
+    /// part 0 (or without a part) in order, the frames; the files of other parts that follow a
+    /// frame are its [`parts`](Series::parts). The folder of the returned series is that of
+    /// `path`.
     ///
     /// Fails with [`Error::Io`] when the file cannot be read and with [`Error::Vtk`] (naming
     /// the file) when it is not such a collection.
     pub fn read(path: &Path) -> Result<Series> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let (entries, statics) = parse_collection(&text).map_err(|message| Error::Vtk {
+        let (entries, parts) = parse_collection(&text).map_err(|message| Error::Vtk {
             path: path.to_path_buf(),
             message,
         })?;
@@ -106,7 +134,8 @@ impl Series {
             dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             pvd_name,
             entries,
-            statics,
+            statics: Vec::new(),
+            parts,
         })
     }
 
@@ -116,12 +145,13 @@ impl Series {
              <VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  \
              <Collection>\n",
         );
-        for (time, file) in &self.entries {
+        for (k, (time, file)) in self.entries.iter().enumerate() {
             xml.push_str(&format!(
                 "    <DataSet timestep=\"{time}\" group=\"\" part=\"0\" file=\"{}\"/>\n",
                 escape_attribute(file)
             ));
-            for (part, file) in self.statics.iter().enumerate() {
+            let own = self.parts[k].iter().filter(|f| !self.statics.contains(f));
+            for (part, file) in self.statics.iter().chain(own).enumerate() {
                 xml.push_str(&format!(
                     "    <DataSet timestep=\"{time}\" group=\"\" part=\"{}\" file=\"{}\"/>\n",
                     part + 1,
@@ -134,15 +164,16 @@ impl Series {
     }
 }
 
-/// The frames (part 0) and the static parts' files of a collection.
-type Collection = (Vec<(f64, String)>, Vec<String>);
+/// The frames (part 0) of a collection, and the further parts' files listed
+/// after each.
+type Collection = (Vec<(f64, String)>, Vec<Vec<String>>);
 
 fn parse_collection(text: &str) -> std::result::Result<Collection, String> {
     if !text.contains("<Collection") {
         return Err("not a ParaView collection: no <Collection> element".to_string());
     }
     let mut entries = Vec::new();
-    let mut statics: Vec<String> = Vec::new();
+    let mut parts: Vec<Vec<String>> = Vec::new();
     let mut rest = text;
     while let Some(at) = rest.find("<DataSet") {
         let tag = parse_tag(&rest[at + "<DataSet".len()..])?;
@@ -154,14 +185,19 @@ fn parse_collection(text: &str) -> std::result::Result<Collection, String> {
         let time = timestep.trim().parse::<f64>().map_err(|_| {
             format!("DataSet {number} (`{file}`) has timestep=\"{timestep}\", not a number")
         })?;
-        match get("part").map(str::trim) {
-            None | Some("0") => entries.push((time, file.to_string())),
-            Some(_) if statics.iter().any(|f| f == file) => {}
-            Some(_) => statics.push(file.to_string()),
+        match (get("part").map(str::trim), parts.last_mut()) {
+            (None | Some("0"), _) => {
+                entries.push((time, file.to_string()));
+                parts.push(Vec::new());
+            }
+            (Some(_), Some(own)) => own.push(file.to_string()),
+            (Some(_), None) => {
+                return Err(format!("DataSet `{file}` of a part > 0 before any frame"));
+            }
         }
         rest = tag.after;
     }
-    Ok((entries, statics))
+    Ok((entries, parts))
 }
 
 #[cfg(test)]
@@ -169,7 +205,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn static_parts_are_listed_at_every_frame_and_read_back_apart_from_the_frames() {
+    fn static_parts_are_listed_at_every_frame_and_a_frames_own_parts_beside_it() {
         let dir = tempfile::tempdir().unwrap();
         let mut series = Series::new(dir.path(), "run.pvd");
         series.add_static("run_solids.vtu");
@@ -181,9 +217,24 @@ mod tests {
             text.matches("part=\"1\" file=\"run_solids.vtu\"").count(),
             2
         );
+        series
+            .push_with(1.0, "run_0002.vtu", vec!["run_solids_0002.vtu".into()])
+            .unwrap();
         let back = Series::read(&series.path()).unwrap();
         assert_eq!(back.entries(), series.entries());
-        assert_eq!(back.statics(), ["run_solids.vtu"]);
+        let own: Vec<Vec<&str>> = back
+            .parts()
+            .iter()
+            .map(|p| p.iter().map(String::as_str).collect())
+            .collect();
+        assert_eq!(
+            own,
+            [
+                vec!["run_solids.vtu"],
+                vec!["run_solids.vtu"],
+                vec!["run_solids.vtu", "run_solids_0002.vtu"]
+            ]
+        );
     }
 
     #[test]

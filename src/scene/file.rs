@@ -156,6 +156,11 @@ pub struct SolidFile {
     pub scale: Option<S<ScaleFile>>,
     pub translate: Option<S<[f64; 3]>>,
     pub slip: Option<S<SlipName>>,
+    pub velocity: Option<S<[f64; 3]>>,
+    pub angular_velocity: Option<S<[f64; 3]>>,
+    pub rotation_center: Option<S<[f64; 3]>>,
+    pub oscillation_amplitude: Option<S<[f64; 3]>>,
+    pub oscillation_period: Option<S<f64>>,
 }
 
 /// The shape of a solid.

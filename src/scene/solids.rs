@@ -11,7 +11,7 @@ use super::file::{ScaleFile, SlipName, SolidFile, SolidShapeName};
 use super::{Domain, S, Validator, Vector};
 use crate::error::SceneError;
 use crate::solids::mesh::TriMesh;
-use crate::solids::{Solid, SolidShape, rotation_xyz};
+use crate::solids::{Motion, Solid, SolidShape, rotation_xyz};
 
 /// The keys each solid shape takes (besides `name`, `shape` and `slip`).
 fn keys_of(shape: SolidShapeName) -> &'static [&'static str] {
@@ -108,11 +108,85 @@ impl Validator<'_> {
                 ),
             ));
         }
+        let motion = self.motion(&label, &f, &shape)?;
         let no_slip = matches!(f.slip.map(|s| s.into_inner()), Some(SlipName::NoSlip));
         Ok(Solid {
             name,
             shape,
             no_slip,
+            motion,
+        })
+    }
+
+    /// The solid's prescribed motion: at most one of `velocity`,
+    /// `angular_velocity` (with an optional `rotation_center`, default the
+    /// centre of its bounds) and `oscillation_amplitude` with
+    /// `oscillation_period`.
+    fn motion(&self, label: &str, f: &SolidFile, shape: &SolidShape) -> Result<Motion, SceneError> {
+        let kinds = [
+            ("velocity", f.velocity.as_ref()),
+            ("angular_velocity", f.angular_velocity.as_ref()),
+            ("oscillation_amplitude", f.oscillation_amplitude.as_ref()),
+        ];
+        let given: Vec<(&str, &S<[f64; 3]>)> = kinds
+            .into_iter()
+            .filter_map(|(k, v)| v.map(|v| (k, v)))
+            .collect();
+        if let [(first, _), (second, v), ..] = given.as_slice() {
+            return Err(self.error(
+                v.span(),
+                format!("{label} takes one motion, but has `{first}` and `{second}`"),
+            ));
+        }
+        let lonely = [
+            (
+                "rotation_center",
+                f.rotation_center.as_ref().map(|v| v.span()),
+                "angular_velocity",
+            ),
+            (
+                "oscillation_period",
+                f.oscillation_period.as_ref().map(|v| v.span()),
+                "oscillation_amplitude",
+            ),
+        ];
+        for (key, span, needs) in lonely {
+            if let Some(span) = span
+                && !given.iter().any(|(k, _)| *k == needs)
+            {
+                return Err(self.error(span, format!("{label}: `{key}` needs `{needs}`")));
+            }
+        }
+        let Some(&(kind, v)) = given.first() else {
+            return Ok(Motion::Static);
+        };
+        let vector = self.vector(kind, v)?;
+        Ok(match kind {
+            "velocity" => Motion::Velocity { velocity: vector },
+            "angular_velocity" => {
+                let (lo, hi) = shape.bounds();
+                let center = match &f.rotation_center {
+                    Some(c) => self.vector("rotation_center", c)?,
+                    None => 0.5 * (lo + hi),
+                };
+                Motion::Rotation {
+                    center,
+                    omega: vector,
+                }
+            }
+            _ => {
+                let Some(period) = &f.oscillation_period else {
+                    return Err(self.error(
+                        v.span(),
+                        format!("{label}: `oscillation_amplitude` needs `oscillation_period`"),
+                    ));
+                };
+                let period = self.positive("oscillation_period", Some(period.clone()), 0.0)?;
+                Motion::Oscillation {
+                    amplitude: vector,
+                    period,
+                }
+            }
         })
     }
 

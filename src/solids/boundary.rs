@@ -26,7 +26,7 @@ use std::ops::Range;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-use super::Solid;
+use super::{Motion, Solid};
 use crate::hash::table::{CellTable, TableConfig};
 use crate::hash::{CellGeometry, morton};
 use crate::kernel::{CourseKernel, WendlandKernel};
@@ -146,7 +146,12 @@ pub struct Boundary {
     position: Vec<DVec3>,
     volume: Vec<f32>,
     solid: Vec<u32>,
+    /// Each sample's velocity (m/s); empty while every solid is static.
+    velocity: Vec<Vec3>,
     no_slip: Vec<bool>,
+    /// The samples of the moving solids at time 0, for [`Boundary::move_to`]
+    /// (empty when every solid is static).
+    moving: Moving,
     cells: Vec<u64>,
     starts: Vec<u32>,
     table: CellTable,
@@ -156,6 +161,18 @@ pub struct Boundary {
     rest_density: f32,
     lists: Vec<Lists>,
     len: usize,
+}
+
+/// What a boundary with moving solids needs to lay its samples out again
+/// at another time: every sample of the solids at time 0 (before mirror
+/// images), its solid and its volume, each solid's motion, and the planes
+/// the images are taken across.
+#[derive(Clone, Debug, Default)]
+struct Moving {
+    start: Vec<(DVec3, u32)>,
+    volume: Vec<f32>,
+    motions: Vec<Motion>,
+    mirrors: Vec<MirrorPlane>,
 }
 
 /// The boundary neighbours of one task's fluid particles, in CSR form.
@@ -180,25 +197,21 @@ impl Boundary {
         rest_density: f64,
     ) -> Self {
         debug_assert!(geometry.cell_side >= geometry.radius);
-        let mut samples: Vec<(u64, DVec3, u32)> = Vec::new();
+        let mut start = Vec::new();
         for (s, solid) in solids.iter().enumerate() {
-            for p in solid
+            let points = solid
                 .shape
-                .boundary_samples(spacing, spacing / SAMPLES_PER_SPACING)
-            {
-                for (q, tag) in with_images(p, s as u32, mirrors, geometry.radius) {
-                    samples.push((geometry.key_of(q), q, tag));
-                }
-            }
+                .boundary_samples(spacing, spacing / SAMPLES_PER_SPACING);
+            start.extend(points.into_iter().map(|p| (p, s as u32)));
         }
-        // Stable: samples of one cell keep their creation order.
-        samples.sort_by_key(|s| s.0);
         let mut boundary = Boundary {
             geometry,
-            position: samples.iter().map(|s| s.1).collect(),
+            position: Vec::new(),
             volume: Vec::new(),
-            solid: samples.iter().map(|s| s.2).collect(),
+            solid: Vec::new(),
+            velocity: Vec::new(),
             no_slip: solids.iter().map(|s| s.no_slip).collect(),
+            moving: Moving::default(),
             cells: Vec::new(),
             starts: Vec::new(),
             table: CellTable::new(TableConfig::default()),
@@ -207,12 +220,86 @@ impl Boundary {
             lists: Vec::new(),
             len: 0,
         };
-        boundary.build_table(samples.iter().map(|s| s.0));
+        let origin = boundary.lay_out(start.iter().copied(), mirrors);
         boundary.volume = boundary.volumes(kernel, flat_wall_factor(kernel, spacing));
+        if solids.iter().any(|s| !s.motion.is_static()) {
+            // A sample's volume is that of the solid at rest: the motion is
+            // rigid, so its neighbours on the solid stay where they were.
+            let mut volume = vec![0.0; start.len()];
+            for (k, &o) in origin.iter().enumerate() {
+                if boundary.solid[k] & IMAGE == 0 {
+                    volume[o as usize] = boundary.volume[k];
+                }
+            }
+            boundary.moving = Moving {
+                start,
+                volume,
+                motions: solids.iter().map(|s| s.motion).collect(),
+                mirrors: mirrors.to_vec(),
+            };
+            boundary.move_to(0.0);
+        }
         boundary
     }
 
+    /// True when some solid moves: then [`Boundary::move_to`] must run
+    /// before each search.
+    pub fn moves(&self) -> bool {
+        !self.moving.motions.is_empty()
+    }
+
+    /// Lays the samples of the moving solids out where their motions put
+    /// them at time `t` (s), with their velocities; the lists must be
+    /// searched again after it.
+    pub fn move_to(&mut self, t: f64) {
+        let moving = std::mem::take(&mut self.moving);
+        let placed = moving
+            .start
+            .iter()
+            .map(|&(x0, s)| (moving.motions[s as usize].position(x0, t), s));
+        let origin = self.lay_out(placed, &moving.mirrors);
+        self.volume = origin.iter().map(|&o| moving.volume[o as usize]).collect();
+        self.velocity = origin
+            .iter()
+            .zip(&self.position)
+            .map(|(&o, &x)| {
+                let (x0, s) = moving.start[o as usize];
+                let v = moving.motions[s as usize].velocity(x0, t);
+                // An image moves as the mirror image of its sample.
+                let sample = moving.motions[s as usize].position(x0, t);
+                DVec3::select((x - sample).abs().cmpgt(DVec3::splat(1e-12)), -v, v).as_vec3()
+            })
+            .collect();
+        self.moving = moving;
+    }
+
+    /// Sorts `samples` (position, solid) and their mirror images across
+    /// `mirrors` by cell key into the sample arrays and builds the table;
+    /// returns, for each laid-out sample, the index of the sample in
+    /// `samples` it came from.
+    fn lay_out(
+        &mut self,
+        samples: impl Iterator<Item = (DVec3, u32)>,
+        mirrors: &[MirrorPlane],
+    ) -> Vec<u32> {
+        let geometry = self.geometry;
+        let mut keyed: Vec<(u64, DVec3, u32, u32)> = Vec::new();
+        for (i, (p, s)) in samples.enumerate() {
+            for (q, tag) in with_images(p, s, mirrors, geometry.radius) {
+                keyed.push((geometry.key_of(q), q, tag, i as u32));
+            }
+        }
+        // Stable: samples of one cell keep their creation order.
+        keyed.sort_by_key(|s| s.0);
+        self.position = keyed.iter().map(|s| s.1).collect();
+        self.solid = keyed.iter().map(|s| s.2).collect();
+        self.build_table(keyed.iter().map(|s| s.0));
+        keyed.iter().map(|s| s.3).collect()
+    }
+
     fn build_table(&mut self, keys: impl Iterator<Item = u64>) {
+        self.cells.clear();
+        self.starts.clear();
         for (i, k) in keys.enumerate() {
             if self.cells.last() != Some(&k) {
                 self.cells.push(k);
@@ -391,10 +478,12 @@ impl Boundary {
                     let d = (xi - self.position[b]).as_vec3();
                     let psi = rho0 * self.volume[b];
                     let no_slip = self.no_slip[(self.solid[b] & !IMAGE) as usize];
+                    // The fluid's velocity relative to the solid's surface.
+                    let v = vi - self.velocity.get(b).copied().unwrap_or(Vec3::ZERO);
                     a += match force {
-                        BoundaryForce::Course { .. } => course_pair(force, d, vi, rho_i, psi, rho0),
+                        BoundaryForce::Course { .. } => course_pair(force, d, v, rho_i, psi, rho0),
                         BoundaryForce::Wcsph { .. } => {
-                            wcsph_pair(force, d, vi, rho_i, p_i, psi, no_slip)
+                            wcsph_pair(force, d, v, rho_i, p_i, psi, no_slip)
                         }
                     };
                 }
@@ -469,6 +558,9 @@ impl Boundary {
             + (self.volume.capacity() + self.solid.capacity() + self.starts.capacity()) * 4
             + self.cells.capacity() * size_of::<u64>()
             + self.table.allocated_bytes()
+            + self.velocity.capacity() * size_of::<Vec3>()
+            + self.moving.start.capacity() * size_of::<(DVec3, u32)>()
+            + self.moving.volume.capacity() * size_of::<f32>()
     }
 }
 
@@ -523,8 +615,8 @@ pub fn flat_wall_factor(kernel: BoundaryKernel, spacing: f64) -> f64 {
 
 /// The course pair force of a fluid particle of density `rho_i` against a
 /// sample standing for fluid mass `psi` at the particle's own density:
-/// the course pair of `forces::compute` with `rho_j = rho_i` and `v_j` the
-/// solid's (0), its pressure `k (rho_i - rho0)` clamped at 0 so that an
+/// the course pair of `forces::compute` with `rho_j = rho_i` and `v` the
+/// particle's velocity relative to the solid's surface, its pressure `k (rho_i - rho0)` clamped at 0 so that an
 /// under-dense particle is not pulled into the solid.
 fn course_pair(force: &BoundaryForce, d: Vec3, vi: Vec3, rho_i: f32, psi: f32, rho0: f32) -> Vec3 {
     let BoundaryForce::Course {
@@ -550,7 +642,7 @@ fn course_pair(force: &BoundaryForce, d: Vec3, vi: Vec3, rho_i: f32, psi: f32, r
 }
 
 /// The `wcsph` pair term of a fluid particle against a sample (see the
-/// module's doc).
+/// module's doc); `vi` is the particle's velocity relative to the sample.
 fn wcsph_pair(
     force: &BoundaryForce,
     d: Vec3,

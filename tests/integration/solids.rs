@@ -8,7 +8,9 @@ use sparsph::Simulation;
 use sparsph::io::series::Series;
 use sparsph::kernel::WendlandKernel;
 use sparsph::measure::pressure_at;
-use sparsph::run::{RunSettings, frame_file_name, run, solids_file_name};
+use sparsph::run::{
+    RunSettings, frame_file_name, moving_solids_file_name, resume, run, solids_file_name,
+};
 use sparsph::scene::Scene;
 use sparsph::solids::SolidShape;
 
@@ -259,6 +261,18 @@ fn solid_keys_of_another_shape_or_bad_sizes_are_refused() {
             "shape = \"mesh\"\nfile = \"scenes/meshes/sphere.obj\"\nscale = 0",
             "`scale` must be > 0",
         ),
+        (
+            "shape = \"sphere\"\ncenter = [0.5,0.5,0.5]\nradius = 0.1\nvelocity = [1,0,0]\nangular_velocity = [0,0,1]",
+            "takes one motion",
+        ),
+        (
+            "shape = \"sphere\"\ncenter = [0.5,0.5,0.5]\nradius = 0.1\noscillation_period = 1",
+            "needs `oscillation_amplitude`",
+        ),
+        (
+            "shape = \"sphere\"\ncenter = [0.5,0.5,0.5]\nradius = 0.1\noscillation_amplitude = [0.1,0,0]\noscillation_period = -1",
+            "`oscillation_period` must be > 0",
+        ),
     ] {
         let e = refused(&format!("{base}[[solid]]\n{solid}\n"));
         assert!(e.contains(says), "{solid}: {e}");
@@ -329,7 +343,9 @@ fn a_run_with_solids_lists_their_surface_beside_every_frame_on_any_thread_count(
     run_on(&scene, two.path(), 2);
     let series = Series::read(&one.path().join("spheric_test2.pvd")).unwrap();
     assert_eq!(series.entries().len(), 3);
-    assert_eq!(series.statics(), [solids_file_name("spheric_test2")]);
+    for parts in series.parts() {
+        assert_eq!(parts, &[solids_file_name("spheric_test2")]);
+    }
     let text = std::fs::read_to_string(series.path()).unwrap();
     assert_eq!(text.matches("part=\"1\"").count(), 3, "{text}");
     // The box as 12 triangles, read back by vtkio.
@@ -349,5 +365,98 @@ fn a_run_with_solids_lists_their_surface_beside_every_frame_on_any_thread_count(
         let a = std::fs::read(one.path().join(&name)).unwrap();
         let b = std::fs::read(two.path().join(&name)).unwrap();
         assert!(a == b, "{name} differs between 1 and 2 threads");
+    }
+}
+
+const MOVING_BOX: &str = r#"
+model = "wcsph"
+spacing = 0.01
+lattice = "staggered"
+dt = "auto"
+gravity_ramp = 0.2
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.3, 0.04]
+[[body]]
+shape = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.2, 0.04]
+[[solid]]
+shape = "box"
+min = [0.1, 0.05, 0.0]
+max = [0.16, 0.15, 0.04]
+velocity = [0.2, 0.0, 0.0]
+"#;
+
+#[test]
+fn a_box_moving_through_still_water_keeps_the_water_out() {
+    let s = scene(MOVING_BOX);
+    let shape = s.solids[0].shape.clone();
+    let mut sim = Simulation::new(&s);
+    let mut deepest = 0.0f64;
+    for k in 1..=100 {
+        let t = k as f64 * 0.01;
+        while sim.time() < t {
+            sim.step_until(t);
+        }
+        // The box has moved 0.2 t along x.
+        let shift = DVec3::new(0.2 * sim.time(), 0.0, 0.0);
+        for &p in &sim.particles().position {
+            deepest = deepest.max(-shape.signed_distance(p - shift));
+        }
+    }
+    sim.check_physical().unwrap();
+    println!(
+        "deepest {:.3} spacings into the moving box",
+        deepest / s.spacing
+    );
+    // The samples lie half a spacing inside the surface.
+    assert!(deepest < 0.35 * s.spacing, "{deepest} m");
+    // The water was pushed: some of it now lies where the box started.
+    let behind = sim
+        .particles()
+        .position
+        .iter()
+        .filter(|p| p.x > 0.1 && p.x < 0.16 && p.y > 0.05 && p.y < 0.15)
+        .count();
+    assert!(behind > 0, "no water flowed in behind the box");
+}
+
+#[test]
+fn a_run_with_a_moving_solid_writes_it_each_frame_and_resumes_to_identical_frames() {
+    let text = format!("{MOVING_BOX}\nname = \"moving\"\nframes = 4\nframe_interval = 0.01\n");
+    // `name` and the cadence belong to the top level: put them first.
+    let text = format!(
+        "name = \"moving\"\nframes = 4\nframe_interval = 0.01\n{}",
+        text.split("\nname = ").next().unwrap()
+    );
+    let s = scene(&text);
+    let whole = tempfile::tempdir().unwrap();
+    let settings = RunSettings {
+        checkpoint_every: 1,
+        ..RunSettings::default()
+    };
+    run(&s, whole.path(), &settings, |_, _| {}).unwrap();
+    let series = Series::read(&whole.path().join("moving.pvd")).unwrap();
+    for (k, parts) in series.parts().iter().enumerate() {
+        assert_eq!(parts, &[moving_solids_file_name("moving", k as u32)]);
+    }
+    // Frames 0-2 and the checkpoint of frame 2, then the resumed rest.
+    let part = tempfile::tempdir().unwrap();
+    for entry in std::fs::read_dir(whole.path()).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if !name.contains("0003") {
+            std::fs::copy(whole.path().join(&name), part.path().join(&name)).unwrap();
+        }
+    }
+    resume(part.path(), None, |_, _| {}).unwrap();
+    for name in [
+        frame_file_name("moving", 3),
+        moving_solids_file_name("moving", 3),
+        "moving.pvd".to_string(),
+    ] {
+        let a = std::fs::read(whole.path().join(&name)).unwrap();
+        let b = std::fs::read(part.path().join(&name)).unwrap();
+        assert!(a == b, "{name} differs after the resume");
     }
 }
