@@ -332,10 +332,13 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     for skipped in &summary.skipped_checkpoints {
         eprintln!("sparsph: passed over {skipped}");
     }
-    let removed = if summary.removed > 0 {
-        format!(" ({} removed through open sides)", summary.removed)
-    } else {
-        String::new()
+    let removed = match (summary.emitted, summary.removed) {
+        (0, 0) => String::new(),
+        (0, r) => format!(" ({r} removed through open sides)"),
+        (e, r) => format!(
+            " at the start, {} at the end ({e} emitted, {r} removed through open sides)",
+            summary.particles
+        ),
     };
     println!(
         "{}: {} particles{removed}, {} steps ({} neighbour searches), {} frames in {:.2} s \

@@ -27,6 +27,7 @@ pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod solids;
+pub mod sources;
 
 pub use error::{Error, Result, SceneError};
 pub use particles::Particles;

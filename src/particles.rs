@@ -133,6 +133,19 @@ impl Particles {
         self.debug_check();
     }
 
+    /// Appends particles at `positions`, all moving with `velocity`, with
+    /// the ids `first_id, first_id + 1, ...` (an emitter's new layer).
+    pub fn extend(&mut self, positions: &[DVec3], velocity: Vec3, first_id: u32) {
+        let n = positions.len();
+        self.position.extend_from_slice(positions);
+        self.velocity.extend(std::iter::repeat_n(velocity, n));
+        self.half_velocity.extend(std::iter::repeat_n(velocity, n));
+        self.acceleration.extend(std::iter::repeat_n(Vec3::ZERO, n));
+        self.density.extend(std::iter::repeat_n(0.0, n));
+        self.id.extend(first_id..first_id + n as u32);
+        self.debug_check();
+    }
+
     /// Bytes held by the fields.
     pub fn allocated_bytes(&self) -> usize {
         self.position.capacity() * size_of::<DVec3>()

@@ -31,6 +31,8 @@ pub struct RunSummary {
     pub frames: u32,
     /// Particles removed through open sides.
     pub removed: u64,
+    /// Particles let in by emitters.
+    pub emitted: u64,
     /// Wall time of the whole run, output included.
     pub wall: Duration,
     /// Wall time spent in simulation steps only.
@@ -275,6 +277,7 @@ fn drive(
         searches: sim.searches() - searches,
         frames: scene.frames,
         removed: sim.removed(),
+        emitted: sim.emitted(),
         wall: started.elapsed(),
         stepping,
         particle_steps,
@@ -516,6 +519,7 @@ fn write_frame(
     let mut fields = vec![
         ("step", sim.steps() as f64),
         ("removed_particles", sim.removed() as f64),
+        ("emitted_particles", sim.emitted() as f64),
         ("particle_mass", sim.mass() as f64),
     ];
     if let Some(s) = stats {

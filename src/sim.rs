@@ -17,6 +17,7 @@ use crate::neighbors::{self, NeighborLists};
 use crate::particles::Particles;
 use crate::scene::{Model, Scene, TimeStep, gravity_ramp_factor};
 use crate::solids::boundary::{Boundary, BoundaryForce, BoundaryKernel, MirrorPlane};
+use crate::sources::Emitter;
 
 /// The largest `|v|` of `vectors`, 0 for none.
 fn max_norm(vectors: &[Vec3]) -> f32 {
@@ -114,6 +115,12 @@ pub struct Clock {
     pub last_dt: f64,
     /// Particles removed through open sides so far.
     pub removed: u64,
+    /// Particles let in by emitters so far.
+    #[serde(default)]
+    pub emitted: u64,
+    /// The id the next emitted particle gets (ids are never reused).
+    #[serde(default)]
+    pub next_id: u32,
 }
 
 /// Wall time spent in each stage of [`Simulation::step`] (s), summed over
@@ -270,6 +277,17 @@ pub struct Simulation {
     /// skip stages 1-3.
     density_current: bool,
     removed: u64,
+    /// The scene's inflows and the lattice spacing of their layers.
+    emitters: Vec<Emitter>,
+    spacing: f64,
+    /// The support radius `h` (m): the length of an inflow's channel.
+    support_radius: f64,
+    /// Layers each emitter has let in: `Emitter::layers_by` of the time
+    /// of the last step's end (0 before the first step).
+    layers: Vec<u64>,
+    /// Particles let in so far, and the next id to give.
+    emitted: u64,
+    next_id: u32,
     escaped: Vec<bool>,
     pressure_terms: Vec<f32>,
     /// Whether stage 3 counts its table lookups ([`Simulation::count_lookups`]),
@@ -298,8 +316,13 @@ impl Simulation {
         let initial = scene.initial_state();
         let particles = Particles::with_velocities(initial.velocities, initial.positions);
         let mut sim = Self::assemble(scene, particles);
+        sim.next_id = sim.particles.len() as u32;
         let mass = match (scene.mass, &sim.physics) {
             (Some(m), _) => m as f32,
+            // Only emitters: nothing to normalise over.
+            (None, Physics::Course(_)) if sim.particles.is_empty() => {
+                (scene.rest_density * scene.spacing.powi(3)) as f32
+            }
             (None, Physics::Course(_)) => sim.normalised_mass(),
             (None, Physics::Wcsph(f)) => {
                 (scene.rest_density / f.kernel.lattice_sum(scene.spacing)) as f32
@@ -324,6 +347,18 @@ impl Simulation {
         sim.steps = c.steps;
         sim.last_dt = c.last_dt;
         sim.removed = c.removed;
+        sim.emitted = c.emitted;
+        // Checkpoints from before emitters: the next id follows the largest.
+        let largest = sim.particles.id.iter().max().map_or(0, |&i| i + 1);
+        sim.next_id = c.next_id.max(largest);
+        if sim.steps > 0 {
+            let (time, spacing) = (sim.time, sim.spacing);
+            sim.layers = sim
+                .emitters
+                .iter()
+                .map(|e| e.layers_by(time, spacing))
+                .collect();
+        }
         sim.refresh_density();
         sim
     }
@@ -340,6 +375,8 @@ impl Simulation {
                 steps: self.steps,
                 last_dt: self.last_dt,
                 removed: self.removed,
+                emitted: self.emitted,
+                next_id: self.next_id,
             },
         }
     }
@@ -412,6 +449,12 @@ impl Simulation {
             steps: 0,
             density_current: false,
             removed: 0,
+            emitters: scene.emitters.clone(),
+            spacing: scene.spacing,
+            support_radius: scene.support_radius,
+            layers: vec![0; scene.emitters.len()],
+            emitted: 0,
+            next_id: 0,
             escaped: Vec::new(),
             pressure_terms: Vec::new(),
             counting: false,
@@ -466,7 +509,8 @@ impl Simulation {
     /// 5. forces: pressure, viscosity and gravity over the lists;
     /// 6. integrate: the leapfrog (its start step the first time), then the
     ///    walls;
-    /// 7. remove the particles that left through open sides.
+    /// 7. remove the particles that left through open sides;
+    /// 8. let in the layers of the emitters that are due.
     ///
     /// With a neighbour-list skin ([`Scene::skin`]) stages 1-3 run only
     /// when the lists have expired (some particle moved half the skin since
@@ -509,9 +553,11 @@ impl Simulation {
         self.skin.served += 1;
         let mut clock = std::time::Instant::now();
         self.compute_forces();
+        self.drive_inflow();
         lap(&mut clock, &mut self.times.forces);
         let escaped = self.integrate(limit);
         self.remove_escaped(escaped);
+        self.emit();
         lap(&mut clock, &mut self.times.integrate);
     }
 
@@ -532,7 +578,9 @@ impl Simulation {
             TimeStep::Fixed(dt) => dt,
             TimeStep::Auto { cfl } => {
                 let h = self.smoothing_length;
-                let v_max = max_norm(&self.particles.velocity) as f64;
+                // The inflow's speed counts before its first layer is in.
+                let inflow = self.emitters.iter().map(|e| e.speed).fold(0.0, f64::max);
+                let v_max = (max_norm(&self.particles.velocity) as f64).max(inflow);
                 let a_max = max_norm(&self.particles.acceleration) as f64;
                 let courant = cfl * h / (self.sound_speed + v_max);
                 let force = if a_max > 0.0 {
@@ -721,6 +769,58 @@ impl Simulation {
             self.removed += escaped as u64;
             self.lists_stale = true;
         }
+    }
+
+    /// Stage 5, for emitters: the particles in an inflow's channel (one
+    /// support radius downstream of its opening, [`Emitter::drives`]) feel
+    /// gravity alone, so the fluid ahead cannot push them back into the
+    /// next layer and they leave the channel on the ballistic path they
+    /// entered on.
+    fn drive_inflow(&mut self) {
+        if self.emitters.is_empty() {
+            return;
+        }
+        let (time, buffer) = (self.time, self.support_radius);
+        let gravity = (self.gravity * gravity_ramp_factor(self.time, self.gravity_ramp)).as_vec3();
+        let emitters = &self.emitters;
+        let p = &mut self.particles;
+        p.position
+            .par_iter()
+            .zip(p.acceleration.par_iter_mut())
+            .with_min_len(4096)
+            .for_each(|(x, a)| {
+                if emitters.iter().any(|e| e.drives(*x, time, buffer)) {
+                    *a = gravity;
+                }
+            });
+    }
+
+    /// Stage 8: lets in the layers whose crossing time each emitter has
+    /// passed since the last step, each advected from the opening by the
+    /// inflow speed for the time since its crossing, with fresh ids.
+    fn emit(&mut self) {
+        for (e, done) in self.emitters.iter().zip(&mut self.layers) {
+            let due = e.layers_by(self.time, self.spacing);
+            if *done >= due {
+                continue;
+            }
+            let layer = e.layer(self.spacing);
+            let velocity = (e.normal * e.speed).as_vec3();
+            for k in *done..due {
+                let travel = e.speed * (self.time - e.crossing(k, self.spacing));
+                let points: Vec<DVec3> = layer.iter().map(|&p| p + e.normal * travel).collect();
+                self.particles.extend(&points, velocity, self.next_id);
+                self.next_id += points.len() as u32;
+                self.emitted += points.len() as u64;
+            }
+            *done = due;
+            self.lists_stale = true;
+        }
+    }
+
+    /// Particles let in by emitters so far.
+    pub fn emitted(&self) -> u64 {
+        self.emitted
     }
 
     /// Checks that every position, velocity (and its square) and density is

@@ -10,6 +10,7 @@ mod integration {
     mod output;
     mod physics;
     mod solids;
+    mod sources;
     mod sparse;
     mod survive;
     mod validation;

@@ -43,6 +43,34 @@ pub struct SceneFile {
     pub body: Vec<S<BodyFile>>,
     #[serde(default)]
     pub solid: Vec<S<SolidFile>>,
+    #[serde(default)]
+    pub emitter: Vec<S<EmitterFile>>,
+}
+
+/// One `[[emitter]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EmitterFile {
+    pub shape: S<OpeningName>,
+    pub center: Option<S<[f64; 3]>>,
+    pub normal: Option<S<[f64; 3]>>,
+    pub radius: Option<S<f64>>,
+    pub width: Option<S<f64>>,
+    pub height: Option<S<f64>>,
+    pub up: Option<S<[f64; 3]>>,
+    pub speed: Option<S<f64>>,
+    pub start: Option<S<f64>>,
+    pub stop: Option<S<f64>>,
+}
+
+/// The opening of an emitter.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum OpeningName {
+    /// A disc.
+    Disc,
+    /// A rectangle.
+    Rectangle,
 }
 
 /// `dt`: seconds, or the word `auto`.

@@ -144,17 +144,24 @@ pub fn available_memory() -> Option<u64> {
 /// limit and in the available memory, before anything is allocated), bodies do not
 /// overlap, and each produces at least one particle.
 pub fn check(scene: &Scene) -> Result<(), FillError> {
+    // The largest count the run reaches: the fill and every emitter's
+    // whole inflow (particles leaving through open sides not subtracted).
     let estimate: f64 = scene
         .bodies
         .iter()
         .map(|b| b.shape.volume() / scene.spacing.powi(3))
-        .sum();
+        .sum::<f64>()
+        + scene
+            .emitters
+            .iter()
+            .map(|e| e.total(scene.spacing) as f64)
+            .sum::<f64>();
     if estimate > MAX_PARTICLES as f64 {
         return Err(FillError {
             body: 0,
             message: format!(
-                "the bodies would hold about {estimate:.3e} particles at spacing {} m, more than \
-                 the limit of {MAX_PARTICLES} (about {:.0} GiB of memory); use a larger `h` or \
+                "the bodies and emitters would hold about {estimate:.3e} particles at spacing {} m, \
+                 more than the limit of {MAX_PARTICLES} (about {:.0} GiB of memory); use a larger `h` or \
                  `spacing`",
                 Num(scene.spacing),
                 estimate * 100.0 / (1u64 << 30) as f64
@@ -168,8 +175,8 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
         return Err(FillError {
             body: 0,
             message: format!(
-                "the bodies would hold about {estimate:.3e} particles at spacing {} m, which \
-                 need about {:.1} GiB ({BYTES_PER_PARTICLE:.0} bytes each), but only {:.1} GiB \
+                "the bodies and emitters would hold about {estimate:.3e} particles at spacing {} m, \
+                 which need about {:.1} GiB ({BYTES_PER_PARTICLE:.0} bytes each), but only {:.1} GiB \
                  of memory is available; use a larger `h` or `spacing`",
                 Num(scene.spacing),
                 needed / (1u64 << 30) as f64,

@@ -11,6 +11,7 @@ mod file;
 mod fill;
 mod overrides;
 mod solids;
+mod sources;
 
 use std::ops::Range;
 use std::path::Path;
@@ -24,6 +25,7 @@ pub use crate::hash::CellSize;
 use crate::hash::morton;
 use crate::hash::table::{MAX_LOAD_LIMIT, TableConfig};
 use crate::solids::Solid;
+use crate::sources::Emitter;
 use file::{
     AxisName, BodyFile, DomainFile, DtFile, LatticeName, ModelName, S, SceneFile, ShapeName,
 };
@@ -317,9 +319,12 @@ pub struct Scene {
     pub hash: TableConfig,
     /// The fluid bodies, in file order.
     pub bodies: Vec<Body>,
-    /// The static obstacles, in file order.
+    /// The obstacles, in file order.
     #[serde(default)]
     pub solids: Vec<Solid>,
+    /// The inflows, in file order.
+    #[serde(default)]
+    pub emitters: Vec<Emitter>,
 }
 
 /// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]):
@@ -704,12 +709,14 @@ impl Validator<'_> {
             }
         }
 
-        if f.body.is_empty() {
-            return Err(self
-                .source
-                .general("the scene has no `[[body]]`, so no particles: add at least one".into()));
+        if f.body.is_empty() && f.emitter.is_empty() {
+            return Err(self.source.general(
+                "the scene has no `[[body]]` and no `[[emitter]]`, so no particles: add at least one"
+                    .into(),
+            ));
         }
         let solids = self.solids(f.solid, &domain)?;
+        let emitters = self.emitters(f.emitter, &domain, &solids, spacing)?;
         let mut bodies = Vec::new();
         let mut spans = Vec::new();
         for (i, b) in f.body.into_iter().enumerate() {
@@ -717,8 +724,9 @@ impl Validator<'_> {
             bodies.push(self.body(i, b.into_inner(), span.clone(), &domain)?);
             spans.push(span);
         }
-        // Ten times the speed of a fall from the top of the fluid to the
-        // domain's floor (along gravity), plus the fastest initial velocity:
+        // Ten times the speed of a fall from the top of the fluid (or of an
+        // emitter) to the domain's floor (along gravity), plus the fastest
+        // initial or inflow velocity:
         // density then varies by about 1 % (Monaghan 1994, sec. 3).
         let wcsph_sound_speed = given_c0.unwrap_or_else(|| {
             let down = gravity.normalize_or_zero();
@@ -732,11 +740,13 @@ impl Validator<'_> {
                     let (lo, hi) = b.shape.bounds();
                     corners(lo, hi).map(|c| c.dot(down))
                 })
+                .chain(emitters.iter().map(|e| e.center.dot(down)))
                 .fold(f64::MAX, f64::min);
             let fall = (floor - top).max(0.0);
             let v0 = bodies
                 .iter()
                 .map(|b| b.velocity.length())
+                .chain(emitters.iter().map(|e| e.speed))
                 .fold(0.0, f64::max);
             10.0 * (2.0 * gravity.length() * fall + v0 * v0).sqrt().max(1e-3)
         });
@@ -766,6 +776,7 @@ impl Validator<'_> {
             hash,
             bodies,
             solids,
+            emitters,
         };
         fill::check(&scene).map_err(|e| self.error(spans[e.body].clone(), e.message))?;
         Ok(scene)

@@ -1,0 +1,157 @@
+//! Consumes the `[[emitter]]` entries of a scene file's mirror and produces
+//! validated [`Emitter`]s: every key checked, each opening inside the
+//! domain and outside every solid.
+
+use std::ops::Range;
+
+use super::file::{EmitterFile, OpeningName};
+use super::{Domain, S, Validator, Vector};
+use crate::error::SceneError;
+use crate::solids::Solid;
+use crate::sources::{Emitter, Opening};
+
+impl Validator<'_> {
+    /// Validates every `[[emitter]]` against `domain` and `solids`.
+    pub(super) fn emitters(
+        &self,
+        files: Vec<S<EmitterFile>>,
+        domain: &Domain,
+        solids: &[Solid],
+        spacing: f64,
+    ) -> Result<Vec<Emitter>, SceneError> {
+        files
+            .into_iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let span = f.span();
+                self.emitter(i, f.into_inner(), span, (domain, solids, spacing))
+            })
+            .collect()
+    }
+
+    fn emitter(
+        &self,
+        index: usize,
+        f: EmitterFile,
+        span: Range<usize>,
+        setting: (&Domain, &[Solid], f64),
+    ) -> Result<Emitter, SceneError> {
+        let shape = *f.shape.get_ref();
+        let label = format!(
+            "emitter {index} ({})",
+            if shape == OpeningName::Disc {
+                "disc"
+            } else {
+                "rectangle"
+            }
+        );
+        let need_vector = |key: &str, v: &Option<S<[f64; 3]>>| match v {
+            Some(v) => self.vector(key, v),
+            None => Err(self.error(span.clone(), format!("{label} needs `{key}`"))),
+        };
+        let need_size = |key: &str, v: &Option<S<f64>>| match v {
+            Some(v) => self.positive(key, Some(v.clone()), 0.0),
+            None => Err(self.error(span.clone(), format!("{label} needs `{key}`"))),
+        };
+        let refuse = |key: &str, v: Option<Range<usize>>| match v {
+            Some(s) => Err(self.error(s, format!("{label} does not take `{key}`"))),
+            None => Ok(()),
+        };
+        let center = need_vector("center", &f.center)?;
+        let normal = need_vector("normal", &f.normal)?;
+        if normal.length() == 0.0 {
+            return Err(self.error(
+                f.normal.as_ref().unwrap().span(),
+                format!("{label}: `normal` must be a non-zero vector, got [0, 0, 0]"),
+            ));
+        }
+        let normal = normal.normalize();
+        let opening = match shape {
+            OpeningName::Disc => {
+                refuse("width", f.width.as_ref().map(|v| v.span()))?;
+                refuse("height", f.height.as_ref().map(|v| v.span()))?;
+                refuse("up", f.up.as_ref().map(|v| v.span()))?;
+                Opening::Disc {
+                    radius: need_size("radius", &f.radius)?,
+                }
+            }
+            OpeningName::Rectangle => {
+                refuse("radius", f.radius.as_ref().map(|v| v.span()))?;
+                let up = match &f.up {
+                    Some(v) => self.vector("up", v)?,
+                    None => crate::solids::frame_of(normal).1,
+                };
+                if (up - up.dot(normal) * normal).length() < 1e-9 * up.length().max(1e-300) {
+                    return Err(self.error(
+                        f.up.as_ref().map_or(span.clone(), |v| v.span()),
+                        format!("{label}: `up` must not be parallel to `normal`"),
+                    ));
+                }
+                Opening::Rectangle {
+                    width: need_size("width", &f.width)?,
+                    height: need_size("height", &f.height)?,
+                    up,
+                }
+            }
+        };
+        let speed = need_size("speed", &f.speed)?;
+        let start = self.in_closed("start", f.start.clone(), 0.0, 0.0, f64::MAX)?;
+        let stop = need_size("stop", &f.stop)?;
+        if stop <= start {
+            return Err(self.error(
+                f.stop.as_ref().unwrap().span(),
+                format!("{label}: `stop` ({stop} s) must come after `start` ({start} s)"),
+            ));
+        }
+        let emitter = Emitter {
+            center,
+            normal,
+            opening,
+            speed,
+            start,
+            stop,
+        };
+        self.place(&label, &emitter, span, setting)?;
+        Ok(emitter)
+    }
+
+    /// Checks that every point of the opening's layer lies inside the
+    /// domain and outside every solid.
+    fn place(
+        &self,
+        label: &str,
+        e: &Emitter,
+        span: Range<usize>,
+        setting: (&Domain, &[Solid], f64),
+    ) -> Result<(), SceneError> {
+        let (domain, solids, spacing) = setting;
+        let layer = e.layer(spacing);
+        if let Some(p) = layer
+            .iter()
+            .find(|p| p.cmplt(domain.min).any() || p.cmpgt(domain.max).any())
+        {
+            return Err(self.error(
+                span,
+                format!(
+                    "{label} lets fluid in at {}, which is not inside the domain {} to {}",
+                    Vector(*p),
+                    Vector(domain.min),
+                    Vector(domain.max)
+                ),
+            ));
+        }
+        for s in solids {
+            if let Some(p) = layer.iter().find(|&&p| s.shape.signed_distance(p) < 0.0) {
+                return Err(self.error(
+                    span,
+                    format!(
+                        "{label} lets fluid in at {}, inside solid `{}`",
+                        Vector(*p),
+                        s.name
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}

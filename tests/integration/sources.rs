@@ -1,0 +1,200 @@
+//! Consumes scenes with `[[emitter]]` inflows and produces checks of what
+//! they let in: the volume rate is area x speed, a free jet follows the
+//! ballistic parabola, ids stay unique, a resumed run is byte-identical,
+//! and bad emitters are refused.
+
+use glam::DVec3;
+use sparsph::Simulation;
+use sparsph::io::vtk::read_vtu;
+use sparsph::run::{RunSettings, frame_file_name, resume, run};
+use sparsph::scene::Scene;
+
+fn scene(text: &str) -> Scene {
+    Scene::parse(text, "test.toml", "test", &[]).unwrap()
+}
+
+/// A jet along +x from `opening` (the emitter's shape keys) at 2 m/s,
+/// gravity `g` along -y, in a box with open sides.
+fn jet(opening: &str, g: f64) -> String {
+    format!(
+        r#"
+name = "jet"
+model = "wcsph"
+spacing = 0.01
+dt = "auto"
+gravity = [0.0, -{g}, 0.0]
+c0 = 30.0
+frames = 6
+frame_interval = 0.05
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.5, 1.0, 0.4]
+walls = "open"
+[[emitter]]
+{opening}
+center = [0.05, 0.8, 0.2]
+normal = [1.0, 0.0, 0.0]
+speed = 2.0
+stop = 10.0
+"#
+    )
+}
+
+const SQUARE: &str = "shape = \"rectangle\"\nwidth = 0.04\nheight = 0.04";
+const DISC: &str = "shape = \"disc\"\nradius = 0.05";
+
+fn run_until(sim: &mut Simulation, t: f64) {
+    while sim.time() < t {
+        sim.step_until(t);
+    }
+}
+
+#[test]
+fn an_emitter_lets_in_its_area_times_its_speed_every_second() {
+    for (opening, area) in [
+        (SQUARE, 0.04 * 0.04),
+        (DISC, std::f64::consts::PI * 0.05 * 0.05),
+    ] {
+        let s = scene(&jet(opening, 0.0));
+        let mut sim = Simulation::new(&s);
+        run_until(&mut sim, 0.1);
+        let before = sim.emitted();
+        run_until(&mut sim, 0.5);
+        // Lattice cubes of one spacing, let in over 0.4 s.
+        let emitted = (sim.emitted() - before) as f64;
+        let volume_rate = emitted * 1e-6 / 0.4;
+        let expected = area * 2.0;
+        let mass_rate = emitted * sim.mass() as f64 / 0.4;
+        println!(
+            "{opening:?}: volume rate {:.4} of area x speed, mass rate {:.4} of rho0 area speed",
+            volume_rate / expected,
+            mass_rate / (1000.0 * expected)
+        );
+        assert!(
+            (volume_rate / expected - 1.0).abs() < 0.02,
+            "{opening}: {volume_rate}"
+        );
+        assert_eq!(sim.particles().len() as u64, sim.emitted());
+    }
+}
+
+#[test]
+fn a_free_jet_follows_the_ballistic_parabola() {
+    let s = scene(&jet(SQUARE, 9.8));
+    let mut sim = Simulation::new(&s);
+    run_until(&mut sim, 0.3);
+    // Particles emitted tau ago are at x0 + v tau, y0 - g tau^2 / 2.
+    let (x0, y0, v, g) = (0.05, 0.8, 2.0, 9.8);
+    let mut worst = 0.0f64;
+    let p = &sim.particles().position;
+    // The centreline: mean height of each slice one spacing thick, away
+    // from the jet's head (the last 5 cm).
+    let head = p.iter().map(|x| x.x).fold(f64::MIN, f64::max);
+    let mut x = x0 + 0.02;
+    while x < head - 0.05 {
+        let slice: Vec<&DVec3> = p.iter().filter(|q| (q.x - x).abs() < 0.005).collect();
+        let mean = slice.iter().map(|q| q.y).sum::<f64>() / slice.len() as f64;
+        let expected = y0 - g * (x - x0).powi(2) / (2.0 * v * v);
+        worst = worst.max((mean - expected).abs());
+        x += 0.01;
+    }
+    println!(
+        "centreline within {:.4} spacings of the parabola",
+        worst / s.spacing
+    );
+    assert!(head > 0.5, "the jet reached x = {head}");
+    assert!(worst < s.spacing, "{worst} m off the parabola");
+}
+
+#[test]
+fn emitted_particles_get_fresh_ids_that_outlive_removal() {
+    let text = jet(SQUARE, 9.8).replace("max = [1.5, 1.0, 0.4]", "max = [0.4, 1.0, 0.4]");
+    let s = scene(&text);
+    let mut sim = Simulation::new(&s);
+    run_until(&mut sim, 0.4);
+    assert!(sim.removed() > 0, "the jet should leave through x_max");
+    let mut ids = sim.particles().id.clone();
+    ids.sort_unstable();
+    let n = ids.len();
+    ids.dedup();
+    assert_eq!(ids.len(), n, "ids are unique");
+    assert_eq!(
+        sim.particles().len() as u64,
+        sim.emitted() - sim.removed(),
+        "every emitted particle is here or counted as removed"
+    );
+    assert!(*ids.last().unwrap() < sim.emitted() as u32);
+}
+
+#[test]
+fn a_run_with_an_emitter_counts_it_in_every_frame_and_resumes_to_identical_frames() {
+    let s = scene(&jet(DISC, 9.8));
+    let whole = tempfile::tempdir().unwrap();
+    let settings = RunSettings {
+        checkpoint_every: 1,
+        ..RunSettings::default()
+    };
+    let summary = run(&s, whole.path(), &settings, |_, _| {}).unwrap();
+    assert!(summary.emitted > 0);
+    let last = read_vtu(&whole.path().join(frame_file_name("jet", 5))).unwrap();
+    let emitted = last
+        .field_data
+        .iter()
+        .find(|(k, _)| k == "emitted_particles")
+        .map(|(_, v)| *v);
+    assert_eq!(emitted, Some(summary.emitted as f64));
+    let part = tempfile::tempdir().unwrap();
+    for entry in std::fs::read_dir(whole.path()).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if !name.contains("0005") {
+            std::fs::copy(whole.path().join(&name), part.path().join(&name)).unwrap();
+        }
+    }
+    resume(part.path(), None, |_, _| {}).unwrap();
+    let name = frame_file_name("jet", 5);
+    let a = std::fs::read(whole.path().join(&name)).unwrap();
+    let b = std::fs::read(part.path().join(&name)).unwrap();
+    assert!(a == b, "{name} differs after the resume");
+}
+
+#[test]
+fn bad_emitters_are_refused_naming_the_key_and_the_rule() {
+    let base = jet(DISC, 9.8);
+    for (from, to, says) in [
+        ("speed = 2.0", "speed = 0.0", "`speed` must be > 0"),
+        (
+            "stop = 10.0",
+            "stop = 10.0\nstart = 11.0",
+            "must come after `start`",
+        ),
+        (
+            "center = [0.05, 0.8, 0.2]",
+            "center = [0.05, 0.8, 0.39]",
+            "not inside the domain",
+        ),
+        (
+            "normal = [1.0, 0.0, 0.0]",
+            "normal = [0.0, 0.0, 0.0]",
+            "non-zero",
+        ),
+        (
+            "radius = 0.05",
+            "radius = 0.05\nwidth = 0.1",
+            "does not take `width`",
+        ),
+        ("stop = 10.0\n", "", "needs `stop`"),
+    ] {
+        let text = base.replace(from, to);
+        let e = Scene::parse(&text, "test.toml", "test", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says) && e.starts_with("test.toml:"), "{to}: {e}");
+    }
+    let inside = format!(
+        "{base}\n[[solid]]\nshape = \"sphere\"\ncenter = [0.05, 0.8, 0.2]\nradius = 0.05\n"
+    );
+    let e = Scene::parse(&inside, "test.toml", "test", &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("inside solid"), "{e}");
+}
