@@ -206,6 +206,15 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
                 ),
             });
         }
+        if let Some(other) = scene.bodies[..b].iter().position(|o| o.shape.contains(p)) {
+            return Err(FillError {
+                body: b,
+                message: format!(
+                    "body {b} overlaps body {other} (both contain {})",
+                    Vector(p)
+                ),
+            });
+        }
         counts[b] += 1;
         Ok(())
     })?;

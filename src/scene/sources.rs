@@ -5,6 +5,7 @@
 use std::ops::Range;
 
 use super::file::{EmitterFile, OpeningName};
+use super::fill::MAX_PARTICLES;
 use super::{Domain, S, Validator, Vector};
 use crate::error::SceneError;
 use crate::solids::Solid;
@@ -111,6 +112,19 @@ impl Validator<'_> {
             start,
             stop,
         };
+        let spacing = setting.2;
+        let total = emitter.layer_bound(spacing) * emitter.layer_count_bound(spacing);
+        if !(total <= MAX_PARTICLES as f64) {
+            return Err(self.error(
+                span,
+                format!(
+                    "{label} would let in about {total:.3e} particles at spacing {} m, more than \
+                     the limit of {MAX_PARTICLES}: make the opening smaller, the speed lower or \
+                     the inflow shorter",
+                    super::Num(spacing)
+                ),
+            ));
+        }
         self.place(&label, &emitter, span, setting)?;
         Ok(emitter)
     }

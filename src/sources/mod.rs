@@ -113,6 +113,22 @@ impl Emitter {
         }
     }
 
+    /// The points of a layer, counted without building it (an upper bound:
+    /// the opening's bounding square of lattice cells).
+    pub fn layer_bound(&self, spacing: f64) -> f64 {
+        let (a, b) = match self.opening {
+            Opening::Disc { radius } => (2.0 * radius, 2.0 * radius),
+            Opening::Rectangle { width, height, .. } => (width, height),
+        };
+        (a / spacing).round().max(1.0) * (b / spacing).round().max(1.0)
+    }
+
+    /// The layers of the whole inflow, counted without the rule's loop:
+    /// `(stop - start) / interval`, rounded up.
+    pub fn layer_count_bound(&self, spacing: f64) -> f64 {
+        ((self.stop - self.start) / self.interval(spacing)).ceil() + 1.0
+    }
+
     /// The time between two layers (s): one spacing of travel.
     pub fn interval(&self, spacing: f64) -> f64 {
         spacing / self.speed

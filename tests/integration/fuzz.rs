@@ -114,7 +114,9 @@ fn apply(text: &str, m: &Mutation) -> Vec<u8> {
 
 /// 10 000 mutants of the shipped scenes: each is refused with an error
 /// naming the scene, or loads and takes two steps (scenes of up to 20 000
-/// particles; larger ones are filled only). A panic fails the test.
+/// particles and 20 000 boundary samples; the validation of larger ones
+/// walks their whole lattice already, and building them is left out). A
+/// panic fails the test.
 #[test]
 fn mutated_scenes_load_or_fail_with_a_clear_error_never_a_panic() {
     let scenes = shipped();
@@ -144,8 +146,10 @@ fn mutated_scenes_load_or_fail_with_a_clear_error_never_a_panic() {
                     refused.set(refused.get() + 1);
                 }
                 Ok(scene) => {
-                    let state = scene.initial_state();
-                    if state.positions.len() <= 20_000 {
+                    let volume: f64 = scene.bodies.iter().map(|b| b.shape.volume()).sum();
+                    let area: f64 = scene.solids.iter().map(|s| s.shape.area()).sum();
+                    let s = scene.spacing;
+                    if volume / s.powi(3) <= 20_000.0 && area / (0.25 * s * s) <= 20_000.0 {
                         let mut sim = Simulation::new(&scene);
                         sim.step();
                         sim.step();
