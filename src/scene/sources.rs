@@ -114,7 +114,7 @@ impl Validator<'_> {
         };
         let spacing = setting.2;
         let total = emitter.layer_bound(spacing) * emitter.layer_count_bound(spacing);
-        if !(total <= MAX_PARTICLES as f64) {
+        if total.is_nan() || total > MAX_PARTICLES as f64 {
             return Err(self.error(
                 span,
                 format!(
