@@ -460,3 +460,39 @@ fn a_run_with_a_moving_solid_writes_it_each_frame_and_resumes_to_identical_frame
         assert!(a == b, "{name} differs after the resume");
     }
 }
+
+#[test]
+fn the_coarse_spheric_dam_break_reaches_the_box_when_the_experiment_did() {
+    use sparsph::measure::spheric;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/spheric_test2.toml");
+    let scene = Scene::from_file(std::path::Path::new(path), &["spacing=0.05".into()]).unwrap();
+    let samples = spheric::run(&scene, 0.6, 0.002);
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/spheric_test2.csv"
+    ))
+    .unwrap();
+    let experiment = spheric::parse_experiment(&text).unwrap();
+    // The water front reaches P1 (the box face's lowest sensor).
+    let arrival = samples
+        .iter()
+        .find(|s| s.pressure[0] > 500.0)
+        .map(|s| s.time)
+        .expect("the water never reached the box");
+    let measured = experiment.iter().find(|r| r.1[0] > 500.0).unwrap().0;
+    println!("P1 wet at {arrival:.3} s, in the experiment at {measured:.3} s");
+    assert!(
+        (arrival - measured).abs() < 0.03,
+        "{arrival} against {measured}"
+    );
+    // H4, in the reservoir, has started to fall from 0.55 m as measured.
+    let figures = spheric::compare(&samples, &experiment);
+    println!("H2, H4 MAE over 0.6 s: {:?}", figures.height_mae);
+    assert!(
+        figures.height_mae[1] < 0.03,
+        "H4 MAE {}",
+        figures.height_mae[1]
+    );
+    let h4 = samples.last().unwrap().height[3];
+    assert!((0.3..0.5).contains(&h4), "H4 at 0.6 s: {h4}");
+}
