@@ -214,6 +214,10 @@ radius = 0.05
         })
         .collect();
     let gap = centres[0].distance(centres[1]);
+    println!(
+        "mesh and analytic sphere: centres of mass {:.3} spacings apart",
+        gap / 0.01
+    );
     // The icosphere's facets lie up to 0.3 mm inside the sphere.
     assert!(gap < 0.2 * 0.01, "centres of mass {gap} m apart");
 }
