@@ -207,23 +207,8 @@ fn encode_frame(out: &mut dyn Write, frame: &Frame) -> std::io::Result<()> {
                 .try_for_each(|id| b.push(&id.to_le_bytes()))
         },
     )?;
-    write!(out, "      </PointData>\n      <Points>\n")?;
-    data_array(
-        out,
-        &format!(
-            "{indent}<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" \
-             format=\"binary\">"
-        ),
-        24 * n,
-        |b| {
-            frame
-                .positions
-                .iter()
-                .flat_map(|p| p.to_array())
-                .try_for_each(|c| b.push(&c.to_le_bytes()))
-        },
-    )?;
-    write!(out, "      </Points>\n      <Cells>\n")?;
+    writeln!(out, "      </PointData>")?;
+    points(out, frame.positions)?;
     // `check_frame` guarantees that `n` fits in a u32.
     let count = n as u32;
     data_array(
@@ -257,6 +242,25 @@ fn encode_frame(out: &mut dyn Write, frame: &Frame) -> std::io::Result<()> {
         out,
         "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n"
     )
+}
+
+/// Writes the `<Points>` element of `positions` (Float64 x 3) and opens
+/// `<Cells>`.
+fn points(out: &mut dyn Write, positions: &[DVec3]) -> std::io::Result<()> {
+    writeln!(out, "      <Points>")?;
+    data_array(
+        out,
+        "        <DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" \
+         format=\"binary\">",
+        24 * positions.len(),
+        |b| {
+            positions
+                .iter()
+                .flat_map(|p| p.to_array())
+                .try_for_each(|c| b.push(&c.to_le_bytes()))
+        },
+    )?;
+    write!(out, "      </Points>\n      <Cells>\n")
 }
 
 /// A triangle surface to write as its own `.vtu` (the solids of a scene).
@@ -313,23 +317,8 @@ fn encode_surface(out: &mut dyn Write, surface: &Surface) -> std::io::Result<()>
                 .try_for_each(|s| b.push(&s.to_le_bytes()))
         },
     )?;
-    write!(out, "      </CellData>\n      <Points>\n")?;
-    data_array(
-        out,
-        &format!(
-            "{indent}<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" \
-             format=\"binary\">"
-        ),
-        24 * n,
-        |b| {
-            surface
-                .vertices
-                .iter()
-                .flat_map(|p| p.to_array())
-                .try_for_each(|c| b.push(&c.to_le_bytes()))
-        },
-    )?;
-    write!(out, "      </Points>\n      <Cells>\n")?;
+    writeln!(out, "      </CellData>")?;
+    points(out, surface.vertices)?;
     data_array(
         out,
         &format!("{indent}<DataArray type=\"UInt32\" Name=\"connectivity\" format=\"binary\">"),

@@ -892,6 +892,29 @@ impl Validator<'_> {
         }
     }
 
+    /// Checks that the box `(lo, hi)` of `label` lies inside the domain.
+    fn inside_domain(
+        &self,
+        label: &str,
+        (lo, hi): (DVec3, DVec3),
+        domain: &Domain,
+        span: Range<usize>,
+    ) -> Result<(), SceneError> {
+        if lo.cmplt(domain.min).any() || hi.cmpgt(domain.max).any() {
+            return Err(self.error(
+                span,
+                format!(
+                    "{label} spans {} to {}, which is not inside the domain {} to {}",
+                    Vector(lo),
+                    Vector(hi),
+                    Vector(domain.min),
+                    Vector(domain.max)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn body(
         &self,
         index: usize,
@@ -971,19 +994,7 @@ impl Validator<'_> {
             Some(v) => self.vector("velocity", v)?,
             None => DVec3::ZERO,
         };
-        let (lo, hi) = shape.bounds();
-        if lo.cmplt(domain.min).any() || hi.cmpgt(domain.max).any() {
-            return Err(self.error(
-                span,
-                format!(
-                    "{label} spans {} to {}, which is not inside the domain {} to {}",
-                    Vector(lo),
-                    Vector(hi),
-                    Vector(domain.min),
-                    Vector(domain.max)
-                ),
-            ));
-        }
+        self.inside_domain(&label, shape.bounds(), domain, span)?;
         Ok(Body { shape, velocity })
     }
 }

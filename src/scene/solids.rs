@@ -95,19 +95,7 @@ impl Validator<'_> {
             SolidShapeName::Cylinder => self.solid_cylinder(&label, &f, &span)?,
             SolidShapeName::Mesh => SolidShape::Mesh(self.solid_mesh(&label, &f, &span)?),
         };
-        let (lo, hi) = shape.bounds();
-        if lo.cmplt(domain.min).any() || hi.cmpgt(domain.max).any() {
-            return Err(self.error(
-                span,
-                format!(
-                    "{label} spans {} to {}, which is not inside the domain {} to {}",
-                    Vector(lo),
-                    Vector(hi),
-                    Vector(domain.min),
-                    Vector(domain.max)
-                ),
-            ));
-        }
+        self.inside_domain(&label, shape.bounds(), domain, span)?;
         let motion = self.motion(&label, &f, &shape)?;
         let no_slip = matches!(f.slip.map(|s| s.into_inner()), Some(SlipName::NoSlip));
         Ok(Solid {
