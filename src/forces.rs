@@ -7,7 +7,7 @@
 //! `w0 = 45 m / (pi h^5) * u / (rho_i rho_j)`,
 //! `wp = w0 * k / 2 * (rho_i + rho_j - 2 rho0) * u / q`, `wv = -w0 mu`, and
 //! `a_i += wp (x_i - x_j) + wv (v_i - v_j)`
-//! (`../shared/reference/course-model.md`, "Acceleration").
+//! (`docs/course-model.md`, "Acceleration").
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;

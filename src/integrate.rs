@@ -95,7 +95,7 @@ fn advance(
 }
 
 /// The course's damped reflection at the wall `barrier` on `axis`
-/// (`../shared/reference/course-model.md`, "Damped reflecting walls"): the
+/// (`docs/course-model.md`, "Damped reflecting walls"): the
 /// particle is moved back along `v` by the fraction `1 - restitution` of the
 /// time since it crossed, mirrored, and both velocities are scaled.
 #[inline]

@@ -1,5 +1,5 @@
 //! Consumes a support radius and produces the smoothing kernels: the course
-//! model's poly6 and pair-force constants (`../shared/reference/course-model.md`,
+//! model's poly6 and pair-force constants (`docs/course-model.md`,
 //! after Müller et al. 2003, "Particle-based fluid simulation for
 //! interactive applications"), and the Wendland C2 kernel of the `wcsph`
 //! model.

@@ -965,19 +965,6 @@ impl Simulation {
         self.boundary.as_ref()
     }
 
-    /// The pressure the fluid exerts at every boundary sample (Pa, in the
-    /// boundary's order; see [`Boundary::sample_pressures`]); empty without
-    /// solids. Needs current densities ([`Simulation::refresh_density`]).
-    pub fn boundary_pressures(&self) -> Vec<f32> {
-        let Some(boundary) = &self.boundary else {
-            return Vec::new();
-        };
-        let gravity = self.gravity * gravity_ramp_factor(self.time, self.gravity_ramp);
-        let p = &self.particles;
-        let kernel = self.physics.boundary_kernel();
-        boundary.sample_pressures(&p.position, &self.pressures(), &p.density, kernel, gravity)
-    }
-
     /// Kinetic energy (J).
     pub fn kinetic_energy(&self) -> f64 {
         let m = self.physics.mass() as f64;

@@ -142,6 +142,32 @@ impl CellGeometry {
     }
 }
 
+/// Stage 2 for any sorted `keys`: the runs of equal keys become the
+/// occupied cells (`cells[c]` holds items `starts[c]..starts[c + 1]`) and
+/// their entries in `table`. Shared by the fluid's hash and the solids'
+/// boundary samples.
+pub fn table_runs(
+    keys: &[u64],
+    cells: &mut Vec<u64>,
+    starts: &mut Vec<u32>,
+    table: &mut CellTable,
+) {
+    cells.clear();
+    starts.clear();
+    for (i, &k) in keys.iter().enumerate() {
+        if cells.last() != Some(&k) {
+            cells.push(k);
+            starts.push(i as u32);
+        }
+    }
+    starts.push(keys.len() as u32);
+    let entries = cells
+        .iter()
+        .zip(starts.windows(2))
+        .map(|(&k, w)| (k, w[0], w[1]));
+    table.rebuild(cells.len(), entries);
+}
+
 /// The spatial hash of one set of positions.
 ///
 /// After [`SpatialHash::sort`] and [`SpatialHash::build`]:
@@ -252,21 +278,12 @@ impl SpatialHash {
     /// in the table. Requires [`SpatialHash::sort`] on the same positions.
     pub fn build(&mut self) {
         debug_assert!(self.keys.is_sorted(), "build needs sorted keys");
-        self.cells.clear();
-        self.starts.clear();
-        for (i, &k) in self.keys.iter().enumerate() {
-            if self.cells.last() != Some(&k) {
-                self.cells.push(k);
-                self.starts.push(i as u32);
-            }
-        }
-        self.starts.push(self.keys.len() as u32);
-        let entries = self
-            .cells
-            .iter()
-            .zip(self.starts.windows(2))
-            .map(|(&k, w)| (k, w[0], w[1]));
-        self.table.rebuild(self.cells.len(), entries);
+        table_runs(
+            &self.keys,
+            &mut self.cells,
+            &mut self.starts,
+            &mut self.table,
+        );
     }
 
     /// Moves the hash to other cells (another search radius or cell

@@ -1,7 +1,7 @@
 //! Consumes particle positions and produces the aggregate figures that
-//! experiments measure: the surge front on the floor and the residual
-//! column height at a wall, ignoring isolated particles (spray); and
-//! compares simulated curves with an experiment's tables.
+//! experiments measure: the surge front on the floor, the residual column
+//! height at a wall (ignoring isolated particles, spray) and the pressure
+//! at a point; and compares simulated curves with an experiment's tables.
 
 use glam::DVec3;
 

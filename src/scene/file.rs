@@ -85,7 +85,7 @@ pub enum DtFile {
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum ModelName {
-    /// The classic course model (`../shared/reference/course-model.md`).
+    /// The classic course model (`docs/course-model.md`).
     Course,
     /// Standard weakly compressible SPH.
     Wcsph,

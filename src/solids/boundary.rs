@@ -28,7 +28,7 @@ use rayon::prelude::*;
 
 use super::{Motion, Solid};
 use crate::hash::table::{CellTable, TableConfig};
-use crate::hash::{CellGeometry, morton};
+use crate::hash::{CellGeometry, morton, table_runs};
 use crate::kernel::{CourseKernel, WendlandKernel};
 
 /// Fluid particles per parallel task of the boundary search.
@@ -293,26 +293,13 @@ impl Boundary {
         keyed.sort_by_key(|s| s.0);
         self.position = keyed.iter().map(|s| s.1).collect();
         self.solid = keyed.iter().map(|s| s.2).collect();
-        self.build_table(keyed.iter().map(|s| s.0));
+        let keys: Vec<u64> = keyed.iter().map(|s| s.0).collect();
+        self.build_table(&keys);
         keyed.iter().map(|s| s.3).collect()
     }
 
-    fn build_table(&mut self, keys: impl Iterator<Item = u64>) {
-        self.cells.clear();
-        self.starts.clear();
-        for (i, k) in keys.enumerate() {
-            if self.cells.last() != Some(&k) {
-                self.cells.push(k);
-                self.starts.push(i as u32);
-            }
-        }
-        self.starts.push(self.position.len() as u32);
-        let entries = self
-            .cells
-            .iter()
-            .zip(self.starts.windows(2))
-            .map(|(&k, w)| (k, w[0], w[1]));
-        self.table.rebuild(self.cells.len(), entries);
+    fn build_table(&mut self, keys: &[u64]) {
+        table_runs(keys, &mut self.cells, &mut self.starts, &mut self.table);
         let (lo, hi) = self
             .position
             .iter()
@@ -366,16 +353,6 @@ impl Boundary {
     /// True when there are no samples.
     pub fn is_empty(&self) -> bool {
         self.position.is_empty()
-    }
-
-    /// Sample positions (m), in cell order.
-    pub fn positions(&self) -> &[DVec3] {
-        &self.position
-    }
-
-    /// Sample volumes `V_b` (m^3), in cell order.
-    pub fn volumes_of_samples(&self) -> &[f32] {
-        &self.volume
     }
 
     /// Finds, for every fluid particle, the samples closer than the search
@@ -491,54 +468,6 @@ impl Boundary {
             },
             |o, v| *o += v,
         );
-    }
-
-    /// The fluid pressure at every sample (Pa), extrapolated from the fluid
-    /// near it as Adami, Hu & Adams (2012, J. Comput. Phys. 231:7057,
-    /// eq. 27) do for their wall particles: `p_b = (sum_f p_f W_bf +
-    /// g . sum_f rho_f (x_b - x_f) W_bf) / sum_f W_bf`, the Shepard mean of
-    /// the fluid's pressure plus the hydrostatic head between the fluid and
-    /// the sample (`g` the body force, the solid being at rest); 0 where no
-    /// fluid is near. What a pressure sensor on the solid reads; for the
-    /// output and the validation, not the step.
-    pub fn sample_pressures(
-        &self,
-        fluid: &[DVec3],
-        pressure: &[f32],
-        density: &[f32],
-        kernel: BoundaryKernel,
-        gravity: DVec3,
-    ) -> Vec<f32> {
-        let mut weight = vec![0.0f64; self.len()];
-        let mut sum = vec![0.0f64; self.len()];
-        for (c, list) in self.lists.iter().enumerate() {
-            for k in 0..list.offsets.len().saturating_sub(1) {
-                let i = c * CHUNK + k;
-                let range = list.offsets[k] as usize..list.offsets[k + 1] as usize;
-                for &b in &list.indices[range] {
-                    let b = b as usize;
-                    // `r_bf = x_b - x_f`: along gravity when the fluid lies above.
-                    let r = self.position[b] - fluid[i];
-                    let w = kernel.value(r.as_vec3().length_squared()) as f64;
-                    weight[b] += w;
-                    sum[b] += w * (pressure[i] as f64 + density[i] as f64 * gravity.dot(r));
-                }
-            }
-        }
-        sum.iter()
-            .zip(&weight)
-            .map(|(&s, &w)| if w > 0.0 { (s / w) as f32 } else { 0.0 })
-            .collect()
-    }
-
-    /// The solid each sample belongs to (its index in the scene), and
-    /// whether it is a mirror image across a wall rather than a sample of
-    /// the solid itself.
-    pub fn solid_of_sample(&self, b: usize) -> (usize, bool) {
-        (
-            (self.solid[b] & !IMAGE) as usize,
-            self.solid[b] & IMAGE != 0,
-        )
     }
 
     /// Bytes held by the samples, their table and the lists.
