@@ -2,17 +2,20 @@
 //! memory figures, for `sparsph bench` and the benchmarks: of full
 //! simulation steps (median step time, particle-steps per second, bytes per
 //! particle), and of the neighbour search alone (build and step times,
-//! directed pairs, bytes per point).
+//! directed pairs, bytes per point), and of writing a frame in each compression.
 
+use std::path::Path;
 use std::time::Instant;
 
 use glam::DVec3;
 
+use crate::error::{Error, Result};
 use crate::hash::table::TableConfig;
 use crate::hash::{CellGeometry, CellSize, SpatialHash};
+use crate::io::vtk::{Frame, FrameData, read_vtu, write_vtu};
 use crate::neighbors::NeighborLists;
 use crate::particles::Particles;
-use crate::scene::Scene;
+use crate::scene::{Compression, Output, Scene};
 use crate::sim::{Simulation, StageTimes};
 
 /// What `sparsph bench step` measured.
@@ -329,4 +332,68 @@ pub fn bench_neighbors(
         structure_bytes_per_point: structure as f64 / n.max(1) as f64,
         peak_rss_per_point: peak_rss_bytes().map(|b| b as f64 / n.max(1) as f64),
     }
+}
+
+/// What `sparsph bench frame` measured for one compression.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FrameReport {
+    /// The compression (`output.compression`).
+    pub compression: Compression,
+    /// Particles in the frame.
+    pub particles: usize,
+    /// Median wall time of writing the frame (s), to a file in the output folder.
+    pub write_s: f64,
+    /// Median wall time of reading it back (s).
+    pub read_s: f64,
+    /// Size of the file (bytes) per particle.
+    pub bytes_per_particle: f64,
+}
+
+/// Writes `frame` with every point array `repeats` times in each compression into `dir` (one
+/// file per compression, replaced each time) and reads it back; reports the medians.
+pub fn bench_frame(frame: &FrameData, dir: &Path, repeats: usize) -> Result<Vec<FrameReport>> {
+    let n = frame.positions.len();
+    let pressures = if frame.pressures.len() == n {
+        frame.pressures.clone()
+    } else {
+        vec![0.0; n]
+    };
+    let view = Frame {
+        time: frame.time,
+        positions: &frame.positions,
+        velocities: &frame.velocities,
+        densities: &frame.densities,
+        pressures: &pressures,
+        ids: &frame.ids,
+        field_data: &[],
+    };
+    let mut reports = Vec::new();
+    for compression in [Compression::None, Compression::Zlib, Compression::Lz4] {
+        let output = Output {
+            compression,
+            ..Output::default()
+        };
+        let path = dir.join(format!("bench_frame_{}.vtu", compression.word()));
+        let (mut writes, mut reads) = (Vec::new(), Vec::new());
+        for _ in 0..repeats.max(1) {
+            let t = Instant::now();
+            write_vtu(&path, &view, &output)?;
+            writes.push(t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            read_vtu(&path)?;
+            reads.push(t.elapsed().as_secs_f64());
+        }
+        let bytes = std::fs::metadata(&path)
+            .map_err(|e| Error::io(&path, e))?
+            .len();
+        std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        reports.push(FrameReport {
+            compression,
+            particles: n,
+            write_s: median(writes),
+            read_s: median(reads),
+            bytes_per_particle: bytes as f64 / n.max(1) as f64,
+        });
+    }
+    Ok(reports)
 }

@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::scene::{self, Scene};
-use crate::{bench, run};
+use crate::{bench, io, run};
 
 /// sparsph: SPH fluids for sparse scenes, with a spatial hash of occupied
 /// cells only.
@@ -99,22 +99,48 @@ pub enum BenchCommand {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Time writing and reading one frame in each compression (`none`, `zlib`, `lz4`) and
+    /// report bytes per particle; the last line is JSON.
+    #[command(after_help = "Example:\n  \
+        sparsph run --set h=0.0075 --frames 2 --steps-per-frame 200 --out out/big\n  \
+        sparsph bench frame out/big/dam_break_0001.vtu")]
+    Frame {
+        /// A frame written by `sparsph run` (every point array present).
+        frame: PathBuf,
+        /// Writes (and reads) of each compression; the median is reported.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Worker threads (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 /// Arguments of `sparsph run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// A scene file, or the name of a built-in scene (default: dam_break).
+    /// A scene file, or the name of a built-in scene (default: dam_break). A
+    /// path that exists is the file, even where a built-in scene has that
+    /// name (the run says so); `builtin:NAME` always means the built-in one.
     pub scene: Option<String>,
-    /// Output folder (default: out/NAME, NAME being the scene's name).
+    /// Output folder (default: out/NAME, NAME being the scene's name). A new
+    /// run replaces every file an earlier run of the same scene name wrote
+    /// there (frames, .pvd, solids, surfaces, hash statistics, checkpoints),
+    /// so no stale frame stays; a folder holding any other file is refused
+    /// (see `--force`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Number of frames, frame 0 (the initial state) included.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub frames: Option<u32>,
-    /// Steps between frames.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Steps between frames, whichever cadence the scene file uses (of this and
+    /// `--frame-interval`, the last given wins).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..), overrides_with = "frame_interval")]
     pub steps_per_frame: Option<u32>,
+    /// Simulated seconds between frames, whichever cadence the scene file uses (of this and
+    /// `--steps-per-frame`, the last given wins).
+    #[arg(long, value_name = "SECONDS", overrides_with = "steps_per_frame")]
+    pub frame_interval: Option<f64>,
     /// Override a scene key, e.g. `--set h=0.025` or `--set domain.max=[2,1,1]`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -131,10 +157,12 @@ pub struct RunArgs {
     #[arg(long, value_name = "N")]
     pub checkpoint_every: Option<u32>,
     /// Continue the run in DIR from its newest valid checkpoint, with the
-    /// settings it recorded.
+    /// settings it recorded; with `--frames N`, extend a finished or stopped
+    /// run to N frames (the same frames as a run of N frames from the start).
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
-    /// Write into an output folder that holds files sparsph did not write.
+    /// Write into an output folder that holds files this scene's runs did
+    /// not write (they are left alone).
     #[arg(long)]
     pub force: bool,
 }
@@ -236,19 +264,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string(&report)?);
             Ok(())
         }
+        Command::Bench(BenchCommand::Frame {
+            frame,
+            repeats,
+            threads,
+        }) => bench_frame(&frame, repeats, threads),
         Command::Scenes { dir } => list_scenes(dir.as_deref()),
     }
 }
 
-/// Loads a scene argument: an existing file, else a built-in name.
+/// Loads a scene argument: an existing file (or any `.toml` path, so that a
+/// missing file is reported as such), else a built-in name; `builtin:NAME`
+/// is always the built-in scene. When a file shadows a built-in scene of
+/// the same name, says which it took on standard error.
 pub fn load_scene(scene: Option<&str>, overrides: &[String]) -> anyhow::Result<Scene> {
-    Ok(match scene {
-        None => Scene::built_in("dam_break", overrides)?,
-        Some(s) if Path::new(s).exists() || s.ends_with(".toml") => {
-            Scene::from_file(Path::new(s), overrides)?
-        }
-        Some(name) => Scene::built_in(name, overrides)?,
-    })
+    let Some(s) = scene else {
+        return Ok(Scene::built_in("dam_break", overrides)?);
+    };
+    if let Some(name) = s.strip_prefix("builtin:") {
+        return Ok(Scene::built_in(name, overrides)?);
+    }
+    let path = Path::new(s);
+    if !path.exists() && !s.ends_with(".toml") {
+        return Ok(Scene::built_in(s, overrides)?);
+    }
+    if scene::BUILT_IN.iter().any(|(name, _)| *name == s) {
+        eprintln!(
+            "sparsph: `{s}` is a file here and a built-in scene; running the file {} \
+             (`builtin:{s}` runs the built-in one)",
+            path.display()
+        );
+    }
+    Ok(Scene::from_file(path, overrides)?)
 }
 
 fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
@@ -266,8 +313,8 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     if resuming {
         let given: Vec<&str> = [
             ("--out", args.out.is_some()),
-            ("--frames", args.frames.is_some()),
             ("--steps-per-frame", args.steps_per_frame.is_some()),
+            ("--frame-interval", args.frame_interval.is_some()),
             ("--set", !args.set.is_empty()),
             ("--hash-stats", args.hash_stats),
             ("--checkpoint-every", args.checkpoint_every.is_some()),
@@ -277,7 +324,8 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         .collect();
         anyhow::ensure!(
             given.is_empty(),
-            "`--resume` continues with the settings the checkpoint recorded; drop {}",
+            "`--resume` continues with the settings the checkpoint recorded (only `--frames` may \
+             extend it); drop {}",
             given.join(", ")
         );
     }
@@ -287,6 +335,9 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     }
     if let Some(s) = args.steps_per_frame {
         overrides.push(format!("steps_per_frame={s}"));
+    }
+    if let Some(t) = args.frame_interval {
+        overrides.push(format!("frame_interval={t:?}"));
     }
     let scene = match (&args.resume, &args.scene) {
         (Some(_), None) => None,
@@ -308,7 +359,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         bar.set_message(format!("t = {:.4} s", sim.time()));
     };
     let summary = match &args.resume {
-        Some(dir) => pool.install(|| run::resume(dir, scene.as_ref(), progress)),
+        Some(dir) => pool.install(|| run::resume(dir, scene.as_ref(), args.frames, progress)),
         None => {
             let scene = scene.as_ref().expect("loaded above");
             let out = args
@@ -316,7 +367,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
                 .clone()
                 .unwrap_or_else(|| Path::new("out").join(&scene.name));
             let settings = run::RunSettings {
-                options: run::RunOptions {
+                options: io::OutputOptions {
                     hash_stats: args.hash_stats,
                 },
                 checkpoint_every: args
@@ -358,6 +409,28 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         pool.current_num_threads(),
         summary.pvd.display(),
     );
+    Ok(())
+}
+
+fn bench_frame(path: &Path, repeats: usize, threads: Option<usize>) -> anyhow::Result<()> {
+    let frame = io::vtk::read_vtu(path)?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let pool = thread_pool(threads)?;
+    let reports = pool.install(|| bench::bench_frame(&frame, dir, repeats))?;
+    for r in &reports {
+        println!(
+            "{:<5} {} particles, {} threads: write {:.4} s, read {:.4} s (medians of {}), \
+             {:.1} B/particle",
+            r.compression.word(),
+            r.particles,
+            pool.current_num_threads(),
+            r.write_s,
+            r.read_s,
+            repeats.max(1),
+            r.bytes_per_particle
+        );
+    }
+    println!("{}", serde_json::to_string(&reports)?);
     Ok(())
 }
 

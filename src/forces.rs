@@ -25,8 +25,8 @@ pub struct CourseForce {
     pub mass: f32,
     /// Reference density `rho0` (kg/m^3).
     pub rest_density: f32,
-    /// Bulk modulus `k` (Pa).
-    pub bulk_modulus: f32,
+    /// Stiffness `k` (m^2/s^2) of `p = k (rho - rho0)`.
+    pub stiffness: f32,
     /// Viscosity `mu`.
     pub viscosity: f32,
     /// Gravity (m/s^2).
@@ -61,7 +61,7 @@ pub fn compute(
 ) {
     let h = force.kernel.support_radius;
     let c0 = force.mass * force.kernel.pair;
-    let half_k = 0.5 * force.bulk_modulus;
+    let half_k = 0.5 * force.stiffness;
     let two_rho0 = 2.0 * force.rest_density;
     let inv_h = 1.0 / h;
     let h2 = force.kernel.radius_squared;

@@ -8,30 +8,13 @@ use glam::{DVec3, I64Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::hash::stats::{LookupCounts, LookupRecorder, NoCount};
-use crate::hash::{CellSize, SpatialHash, floor, morton};
+use crate::hash::{CellSize, OFFSETS, SpatialHash, floor, morton};
 use crate::scene::Slip;
 
 /// Particles per parallel task. Tasks are contiguous runs of cell-sorted
 /// particles, so consecutive particles of a task mostly share a cell and its
 /// stencil lookups.
 pub const CHUNK: usize = 512;
-
-/// The 27 cell offsets in the fixed order `z`, then `y`, then `x` from -1 to
-/// 1; this order (with particle order inside a cell) fixes the order of
-/// every sum, which keeps results independent of the thread count.
-pub const OFFSETS: [I64Vec3; 27] = {
-    let mut o = [I64Vec3::ZERO; 27];
-    let mut n = 0;
-    while n < 27 {
-        o[n] = I64Vec3::new(
-            (n % 3) as i64 - 1,
-            ((n / 3) % 3) as i64 - 1,
-            (n / 9) as i64 - 1,
-        );
-        n += 1;
-    }
-    o
-};
 
 /// True when cell `key` is the +x neighbour of cell `previous`: then two
 /// thirds of its stencil are the previous one's, one slot nearer along x

@@ -10,7 +10,7 @@ use crate::hash::stats::Stats;
 use crate::io::checkpoint;
 use crate::io::series::Series;
 use crate::io::vtk::{Frame, Surface, read_vtu, write_surface_vtu, write_vtu};
-use crate::io::write_atomic;
+use crate::io::{OutputOptions, write_atomic};
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
 use crate::solids::Solid;
@@ -52,15 +52,6 @@ impl RunSummary {
     }
 }
 
-/// What a run writes besides its frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct RunOptions {
-    /// Count the hash's lookups and write `NAME_hash.csv` (one row of
-    /// [`Stats`] per frame) and the headline figures into each frame's
-    /// field data.
-    pub hash_stats: bool,
-}
-
 /// The file name of the hash statistics of a scene called `name`.
 pub fn hash_stats_file_name(name: &str) -> String {
     format!("{name}_hash.csv")
@@ -76,7 +67,7 @@ pub fn frame_file_name(name: &str, frame: u32) -> String {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RunSettings {
     /// What is written besides the frames.
-    pub options: RunOptions,
+    pub options: OutputOptions,
     /// A checkpoint after every this many frames (frame 0 included); 0 for
     /// none. The two newest are kept.
     pub checkpoint_every: u32,
@@ -87,7 +78,7 @@ pub struct RunSettings {
 impl Default for RunSettings {
     fn default() -> Self {
         RunSettings {
-            options: RunOptions::default(),
+            options: OutputOptions::default(),
             checkpoint_every: DEFAULT_CHECKPOINT_EVERY,
             force: false,
         }
@@ -144,13 +135,17 @@ pub fn run(
 /// Continues the run whose output folder is `out` from its newest valid
 /// checkpoint, with the settings the checkpoint recorded (the scene as
 /// resolved, frames, cadence, output options), and writes the remaining
-/// frames. When `scene` is given the checkpoint must belong to it. Invalid
+/// frames. `frames` extends the run to that many frames (a finished run
+/// too: its last frame has a checkpoint); the frames are those of a run of
+/// that many frames from the start. When `scene` is given the checkpoint
+/// must belong to it (but for its frame count). Invalid
 /// checkpoints are passed over for older ones and listed in
 /// [`RunSummary::skipped_checkpoints`]; with none valid the error names
 /// the newest.
 pub fn resume(
     out: &Path,
     scene: Option<&Scene>,
+    frames: Option<u32>,
     on_frame: impl FnMut(u32, &Simulation),
 ) -> Result<RunSummary> {
     let started = Instant::now();
@@ -160,7 +155,7 @@ pub fn resume(
     for (_, path) in &candidates {
         match checkpoint::read(path) {
             Ok(c) => match scene {
-                Some(s) if *s != c.header.scene => skipped.push(Error::Checkpoint {
+                Some(s) if !same_run(s, &c.header.scene) => skipped.push(Error::Checkpoint {
                     path: path.clone(),
                     message: format!(
                         "belongs to scene `{}` from {}, not to the scene `{}` from {} given",
@@ -185,7 +180,10 @@ pub fn resume(
                     .into(),
             }));
     };
-    let header = c.header;
+    let mut header = c.header;
+    if let Some(frames) = frames {
+        extend(&mut header.scene, frames, out)?;
+    }
     let scene = &header.scene;
     let settings = RunSettings {
         options: header.options,
@@ -223,6 +221,30 @@ pub fn resume(
         skipped,
         on_frame,
     )
+}
+
+/// Whether `given` is the scene a checkpoint recorded, but for its frame count (which
+/// `--frames` may extend).
+fn same_run(given: &Scene, recorded: &Scene) -> bool {
+    let mut given = given.clone();
+    given.frames = recorded.frames;
+    given == *recorded
+}
+
+/// Sets the frame count of a run being resumed to `frames`, which may not be fewer than it had.
+fn extend(scene: &mut Scene, frames: u32, out: &Path) -> Result<()> {
+    if frames < scene.frames {
+        return Err(Error::Checkpoint {
+            path: out.to_path_buf(),
+            message: format!(
+                "the run has {} frames, and `--frames {frames}` would shorten it; a resumed run \
+                 can only be extended",
+                scene.frames
+            ),
+        });
+    }
+    scene.frames = frames;
+    Ok(())
 }
 
 /// What a run appends to as it goes.
@@ -265,7 +287,8 @@ fn drive(
                 w.write_all(csv.as_bytes())
             })?;
         }
-        if settings.checkpoint_every > 0 && frame % settings.checkpoint_every == 0 {
+        let last = frame + 1 == scene.frames;
+        if settings.checkpoint_every > 0 && (frame % settings.checkpoint_every == 0 || last) {
             write_checkpoint(scene, out, settings, frame, &sim)?;
         }
         on_frame(frame, &sim);
@@ -378,7 +401,7 @@ fn write_surfaces(scene: &Scene, path: &Path, t: f64, keep: impl Fn(&Solid) -> b
         triangles: &triangles,
         solid: &solid,
     };
-    write_surface_vtu(path, &surface)
+    write_surface_vtu(path, &surface, scene.output.compression)
 }
 
 /// Writes the scene's static solids as one `.vtu` and lists it in `series`
@@ -421,6 +444,7 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
         return false;
     };
     rest == ".pvd"
+        || rest == "_surface.pvd"
         || rest == "_hash.csv"
         || rest == "_solids.vtu"
         || rest
@@ -428,20 +452,28 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
             .is_some_and(|r| digits(r, ".vtu"))
         || rest.strip_prefix('_').is_some_and(|r| digits(r, ".vtu"))
         || rest
+            .strip_prefix("_surface_")
+            .is_some_and(|r| digits(r, ".vtu"))
+        || rest
             .strip_prefix("_checkpoint_")
             .is_some_and(|r| digits(r, ".bin"))
 }
 
 /// Checks that `out` holds only files a run of `name` writes (unless
-/// `force`), then removes the checkpoints and temporary files of an
-/// earlier run there, so a later `--resume` cannot pick up a stale one.
+/// `force`), then removes every file of an earlier run of `name` there
+/// (frames, series, solids, surfaces, hash statistics, checkpoints,
+/// temporaries), so that no stale frame outlives the new run and a later
+/// `--resume` cannot pick up a stale checkpoint. With `force`, files of
+/// other names stay.
 fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
     let mut foreign = Vec::new();
+    let mut ours = Vec::new();
     for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
         let entry = entry.map_err(|e| Error::io(out, e))?;
         let file = entry.file_name().to_string_lossy().into_owned();
-        if !written_by_sparsph(&file, name) {
-            foreign.push(file);
+        match written_by_sparsph(&file, name) && entry.path().is_file() {
+            true => ours.push(entry.path()),
+            false => foreign.push(file),
         }
     }
     if !foreign.is_empty() && !force {
@@ -452,10 +484,10 @@ fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
             files: foreign,
         });
     }
-    for (_, old) in checkpoint::list(out, name)? {
+    for old in ours {
         std::fs::remove_file(&old).map_err(|e| Error::io(&old, e))?;
     }
-    remove_temporaries(out)
+    Ok(())
 }
 
 /// Removes the temporary files (`.NAME.tmp`) that an interrupted write
@@ -545,6 +577,7 @@ fn write_frame(
             ids: &p.id,
             field_data: &fields,
         },
+        &scene.output,
     )?;
     series.push_with(sim.time(), &file, parts)
 }

@@ -64,7 +64,7 @@ impl Physics {
         match self {
             Physics::Course(f) => BoundaryForce::Course {
                 kernel: f.kernel,
-                bulk_modulus: f.bulk_modulus,
+                stiffness: f.stiffness,
                 viscosity: f.viscosity,
             },
             Physics::Wcsph(f) => BoundaryForce::Wcsph {
@@ -79,7 +79,7 @@ impl Physics {
     /// The pressure (Pa) of the model's equation of state at `density`.
     fn pressure(&self, density: f32) -> f32 {
         match self {
-            Physics::Course(f) => f.bulk_modulus * (density - f.rest_density),
+            Physics::Course(f) => f.stiffness * (density - f.rest_density),
             Physics::Wcsph(f) => f.pressure(density),
         }
     }
@@ -388,7 +388,7 @@ impl Simulation {
                 kernel: CourseKernel::new(scene.support_radius as f32),
                 mass: 1.0,
                 rest_density: scene.rest_density as f32,
-                bulk_modulus: scene.bulk_modulus as f32,
+                stiffness: scene.stiffness as f32,
                 viscosity: scene.viscosity as f32,
                 gravity: scene.gravity.as_vec3(),
             }),

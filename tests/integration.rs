@@ -9,6 +9,7 @@ mod integration {
     mod neighbors;
     mod output;
     mod physics;
+    mod readers;
     mod solids;
     mod sources;
     mod sparse;

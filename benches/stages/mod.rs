@@ -299,7 +299,7 @@ impl Fixture {
             kernel,
             mass: (1000.0 * SPACING.powi(3)) as f32,
             rest_density: 1000.0,
-            bulk_modulus: 1000.0,
+            stiffness: 1000.0,
             viscosity: 0.1,
             gravity: Vec3::new(0.0, -9.8, 0.0),
         };

@@ -65,7 +65,7 @@ fn pair(input: &ForceInput<'_>, force: &CourseForce, i: usize, j: usize) -> Vec3
     let w0 = force.mass * force.kernel.pair * u / (rho_i * rho_j);
     let mut a = Vec3::ZERO;
     if r2 > 0.0 {
-        a += w0 * 0.5 * force.bulk_modulus * (rho_i + rho_j - 2.0 * force.rest_density) * u / q * d;
+        a += w0 * 0.5 * force.stiffness * (rho_i + rho_j - 2.0 * force.rest_density) * u / q * d;
     }
     a + -force.viscosity * w0 * (input.velocity[i] - input.velocity[j])
 }

@@ -26,6 +26,23 @@ use table::{CellTable, TableConfig};
 /// cells apart.
 pub const CELL_MARGIN: f64 = 1.0 / (1u64 << 20) as f64;
 
+/// The 27 cell offsets in the fixed order `z`, then `y`, then `x` from -1 to
+/// 1; this order (with particle order inside a cell) fixes the order of
+/// every sum, which keeps results independent of the thread count.
+pub const OFFSETS: [I64Vec3; 27] = {
+    let mut o = [I64Vec3::ZERO; 27];
+    let mut n = 0;
+    while n < 27 {
+        o[n] = I64Vec3::new(
+            (n % 3) as i64 - 1,
+            ((n / 3) % 3) as i64 - 1,
+            (n / 9) as i64 - 1,
+        );
+        n += 1;
+    }
+    o
+};
+
 /// `v.floor()` without the library call that `f64::floor` is on the
 /// baseline x86-64 target (no SSE4.1 rounding): truncation corrected by one
 /// where `|v| < 2^52` (there both are exact), `f64::floor` elsewhere

@@ -8,11 +8,10 @@ use std::time::Instant;
 use glam::I64Vec3;
 use hashbrown::HashSet;
 
-use super::morton;
 use super::order::KeyOrder;
 use super::stats::{ProbeHistogram, longest_cluster};
 use super::table::{CellTable, HashFunction, MAX_LOAD_LIMIT, Probing, TableConfig};
-use crate::neighbors::OFFSETS;
+use super::{OFFSETS, morton};
 
 /// The lookups a neighbour pass makes over `cells`: for each cell, its 27
 /// stencil cells, in the pass's order ([`OFFSETS`]); `true` where the cell is occupied.

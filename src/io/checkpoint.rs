@@ -18,9 +18,8 @@ use std::path::{Path, PathBuf};
 use glam::{DVec3, Vec3};
 
 use crate::error::{Error, Result};
-use crate::io::write_atomic;
+use crate::io::{OutputOptions, write_atomic};
 use crate::particles::Particles;
-use crate::run::RunOptions;
 use crate::scene::Scene;
 use crate::sim::{Clock, SimState};
 
@@ -35,7 +34,7 @@ pub struct Header {
     /// The scene as resolved (overrides applied).
     pub scene: Scene,
     /// The run's output settings.
-    pub options: RunOptions,
+    pub options: OutputOptions,
     /// Frames between checkpoints.
     pub checkpoint_every: u32,
     /// The last frame written before this checkpoint; the run continues
@@ -67,7 +66,7 @@ pub fn file_name(name: &str, frame: u32) -> String {
 pub fn write(
     path: &Path,
     scene: &Scene,
-    options: RunOptions,
+    options: OutputOptions,
     checkpoint_every: u32,
     frame: u32,
     state: &SimState,
@@ -283,7 +282,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join(file_name("drop", 1));
         let state = sim.state();
-        write(&path, &scene, RunOptions::default(), 10, 1, &state).unwrap();
+        write(&path, &scene, OutputOptions::default(), 10, 1, &state).unwrap();
         (dir, path, scene, state)
     }
 

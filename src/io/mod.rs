@@ -13,6 +13,16 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
+/// What a run writes besides its frames; checkpoints record it, so a resumed run
+/// writes the same.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct OutputOptions {
+    /// Count the hash's lookups and write `NAME_hash.csv` (one row of
+    /// [`Stats`](crate::hash::stats::Stats) per frame) and the headline figures into each frame's
+    /// field data.
+    pub hash_stats: bool,
+}
+
 /// Size of the write buffer in front of the temporary file: frames are tens of MB.
 const BUFFER_BYTES: usize = 1 << 20;
 

@@ -4,6 +4,7 @@
 use serde::Deserialize;
 use toml::Spanned;
 
+use super::output::Compression;
 use crate::hash::CellSize;
 use crate::hash::table::{HashFunction, Probing};
 
@@ -39,6 +40,7 @@ pub struct SceneFile {
     pub frame_interval: Option<S<f64>>,
     pub domain: Option<S<DomainFile>>,
     pub hash: Option<S<HashFile>>,
+    pub output: Option<S<OutputFile>>,
     #[serde(default)]
     pub body: Vec<S<BodyFile>>,
     #[serde(default)]
@@ -125,6 +127,14 @@ pub struct HashFile {
     pub function: Option<HashFunction>,
     pub probing: Option<Probing>,
     pub max_load: Option<S<f64>>,
+}
+
+/// `[output]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputFile {
+    pub compression: Option<S<Compression>>,
+    pub arrays: Option<S<Vec<S<String>>>>,
 }
 
 /// One `[[body]]`: the keys of every shape; the validation checks that the

@@ -9,6 +9,7 @@
 
 mod file;
 mod fill;
+mod output;
 mod overrides;
 mod solids;
 mod sources;
@@ -30,6 +31,7 @@ use file::{
     AxisName, BodyFile, DomainFile, DtFile, LatticeName, ModelName, S, SceneFile, ShapeName,
 };
 pub use fill::InitialState;
+pub use output::{Compression, Output, PointArray};
 
 /// The scene that `sparsph run` runs when given none: the course dam break.
 pub const DAM_BREAK: &str = include_str!("../../scenes/dam_break.toml");
@@ -277,8 +279,10 @@ pub struct Scene {
     pub time_step: TimeStep,
     /// Reference density `rho0` (kg/m^3).
     pub rest_density: f64,
-    /// Bulk modulus `k` (Pa) of the course equation of state.
-    pub bulk_modulus: f64,
+    /// Stiffness `k` (m^2/s^2) of the course equation of state
+    /// `p = k (rho - rho0)`, so that the speed of sound is `sqrt(k)`.
+    #[serde(alias = "bulk_modulus")]
+    pub stiffness: f64,
     /// Viscosity `mu` of the course pair force.
     pub viscosity: f64,
     /// Speed of sound `c0` of the Tait equation (m/s), `wcsph` only: given,
@@ -325,6 +329,9 @@ pub struct Scene {
     /// The inflows, in file order.
     #[serde(default)]
     pub emitters: Vec<Emitter>,
+    /// What frames hold and how they are compressed.
+    #[serde(default)]
+    pub output: Output,
 }
 
 /// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]):
@@ -423,7 +430,7 @@ impl Scene {
     /// state `p = k (rho - rho0)` gives `c0 = sqrt(dp/drho) = sqrt(k)`.
     pub fn sound_speed(&self) -> f64 {
         match self.model {
-            Model::Course => self.bulk_modulus.sqrt(),
+            Model::Course => self.stiffness.sqrt(),
             Model::Wcsph => self.wcsph_sound_speed,
         }
     }
@@ -715,6 +722,7 @@ impl Validator<'_> {
                     .into(),
             ));
         }
+        let output = self.output(f.output)?;
         let solids = self.solids(f.solid, &domain)?;
         let emitters = self.emitters(f.emitter, &domain, &solids, spacing)?;
         let mut bodies = Vec::new();
@@ -758,7 +766,7 @@ impl Validator<'_> {
             support_radius: h,
             time_step,
             rest_density: rho0,
-            bulk_modulus: k,
+            stiffness: k,
             viscosity: mu,
             wcsph_sound_speed,
             alpha,
@@ -777,6 +785,7 @@ impl Validator<'_> {
             bodies,
             solids,
             emitters,
+            output,
         };
         fill::check(&scene).map_err(|e| self.error(spans[e.body].clone(), e.message))?;
         Ok(scene)

@@ -125,11 +125,24 @@ impl Source {
                 )));
             }
             set(&mut root, &path, 0, parsed, &span).map_err(bad)?;
+            if let (DeValue::Table(t), Some(other)) = (&mut root, replaced_key(key)) {
+                t.remove(other);
+            }
         }
         let DeValue::Table(table) = root else {
             unreachable!("the root stays a table")
         };
         Ok(Spanned::new(root_span, table))
+    }
+}
+
+/// The cadence keys exclude each other: an override of one drops the other, whether the file
+/// or an earlier override gave it, so the last one given wins.
+fn replaced_key(key: &str) -> Option<&'static str> {
+    match key {
+        "steps_per_frame" => Some("frame_interval"),
+        "frame_interval" => Some("steps_per_frame"),
+        _ => None,
     }
 }
 

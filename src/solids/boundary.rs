@@ -116,8 +116,8 @@ pub enum BoundaryForce {
     Course {
         /// Kernel constants.
         kernel: CourseKernel,
-        /// Bulk modulus `k`.
-        bulk_modulus: f32,
+        /// Stiffness `k` (m^2/s^2) of `p = k (rho - rho0)`.
+        stiffness: f32,
         /// Viscosity `mu`.
         viscosity: f32,
     },
@@ -550,7 +550,7 @@ pub fn flat_wall_factor(kernel: BoundaryKernel, spacing: f64) -> f64 {
 fn course_pair(force: &BoundaryForce, d: Vec3, vi: Vec3, rho_i: f32, psi: f32, rho0: f32) -> Vec3 {
     let BoundaryForce::Course {
         kernel,
-        bulk_modulus,
+        stiffness,
         viscosity,
     } = *force
     else {
@@ -565,7 +565,7 @@ fn course_pair(force: &BoundaryForce, d: Vec3, vi: Vec3, rho_i: f32, psi: f32, r
     let w0 = kernel.pair * psi * u / (rho_i * rho_i);
     let mut a = -viscosity * w0 * vi;
     if r2 > 0.0 {
-        a += w0 * bulk_modulus * (rho_i - rho0).max(0.0) * u / q * d;
+        a += w0 * stiffness * (rho_i - rho0).max(0.0) * u / q * d;
     }
     a
 }

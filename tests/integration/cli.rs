@@ -154,7 +154,8 @@ fn good_scene_file_runs_and_writes_its_frames() {
             "good.pvd",
             "good_0000.vtu",
             "good_0001.vtu",
-            "good_checkpoint_0000.bin"
+            "good_checkpoint_0000.bin",
+            "good_checkpoint_0001.bin"
         ],
         "the refusals below start from a scene that runs"
     );
@@ -187,15 +188,19 @@ fn short_dam_break_run_writes_three_frames_a_series_and_one_summary_line() {
             "dam_break_0000.vtu",
             "dam_break_0001.vtu",
             "dam_break_0002.vtu",
-            "dam_break_checkpoint_0000.bin"
+            "dam_break_checkpoint_0000.bin",
+            "dam_break_checkpoint_0002.bin"
         ]
     );
     let pvd = std::fs::read_to_string(out.join("dam_break.pvd")).unwrap();
     for frame in 0..3 {
         let file = format!("dam_break_{frame:04}.vtu");
         assert!(pvd.contains(&format!("\"{file}\"")), "{file} not in {pvd}");
-        let vtu = std::fs::read_to_string(out.join(&file)).unwrap();
-        assert!(vtu.contains("<VTKFile"), "{file} is not a VTK XML file");
+        let vtu = std::fs::read(out.join(&file)).unwrap();
+        assert!(
+            vtu.starts_with(b"<?xml version=\"1.0\"?>\n<VTKFile"),
+            "{file} is not a VTK XML file"
+        );
     }
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines.len(), 1, "one summary line: {stdout:?}");
@@ -471,4 +476,144 @@ fn scenes_with_a_missing_folder_fails_naming_it() {
     let output = sparsph(dir.path(), &["scenes"]);
     assert!(output.status.success());
     assert!(text(&output.stdout).contains("dam_break"));
+}
+
+/// The steps recorded in each frame's field data, read back.
+fn frame_steps(dir: &Path, name: &str) -> Vec<f64> {
+    let series = sparsph::io::series::Series::read(&dir.join(format!("{name}.pvd"))).unwrap();
+    series
+        .entries()
+        .iter()
+        .map(|(_, file)| {
+            let frame = sparsph::io::vtk::read_vtu(&dir.join(file)).unwrap();
+            frame
+                .field_data
+                .iter()
+                .find(|(k, _)| k == "step")
+                .unwrap()
+                .1
+        })
+        .collect()
+}
+
+#[test]
+fn frame_cadence_flags_work_on_any_scene_and_the_last_given_wins() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        let mut all = vec!["run", "--frames", "3", "--out", "o"];
+        all.extend_from_slice(args);
+        let out = sparsph(dir.path(), &all);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+        frame_steps(&dir.path().join("o"), "dam_break")
+    };
+    // The dam break's file gives steps_per_frame; dt is 1e-4 s.
+    assert_eq!(run(&["--frame-interval", "0.002"]), [0.0, 20.0, 40.0]);
+    assert_eq!(run(&["--steps-per-frame", "7"]), [0.0, 8.0, 15.0]);
+    let both = ["--steps-per-frame", "7", "--frame-interval", "0.002"];
+    assert_eq!(run(&both), [0.0, 20.0, 40.0], "the interval came last");
+    let both = ["--frame-interval", "0.002", "--steps-per-frame", "7"];
+    assert_eq!(run(&both), [0.0, 8.0, 15.0], "the steps came last");
+    let both = ["--set", "frame_interval=0.002", "--steps-per-frame", "7"];
+    assert_eq!(run(&both), [0.0, 8.0, 15.0], "the flag wins over --set");
+}
+
+#[test]
+fn resume_with_more_frames_extends_a_finished_run_to_identical_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = ["run", "drop", "--steps-per-frame", "40", "--threads", "2"];
+    let whole = [&base[..], &["--frames", "7", "--out", "whole"]].concat();
+    assert!(sparsph(dir.path(), &whole).status.success());
+    let short = [&base[..], &["--frames", "4", "--out", "part"]].concat();
+    assert!(sparsph(dir.path(), &short).status.success());
+    let shorten = sparsph(dir.path(), &["run", "--resume", "part", "--frames", "3"]);
+    assert_eq!(shorten.status.code(), Some(2));
+    assert!(
+        text(&shorten.stderr).contains("can only be extended"),
+        "{}",
+        text(&shorten.stderr)
+    );
+    let extend = sparsph(dir.path(), &["run", "--resume", "part", "--frames", "7"]);
+    assert!(extend.status.success(), "{}", text(&extend.stderr));
+    for k in 0..7 {
+        let name = format!("drop_{k:04}.vtu");
+        let a = std::fs::read(dir.path().join("whole").join(&name)).unwrap();
+        let b = std::fs::read(dir.path().join("part").join(&name)).unwrap();
+        assert!(a == b, "{name} differs from the run of 7 frames");
+    }
+    let pvd = |d: &str| std::fs::read(dir.path().join(d).join("drop.pvd")).unwrap();
+    assert_eq!(pvd("whole"), pvd("part"));
+}
+
+#[test]
+fn a_new_run_removes_the_earlier_runs_frames_and_refuses_other_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |frames: &str| {
+        sparsph(
+            dir.path(),
+            &[
+                "run",
+                "--frames",
+                frames,
+                "--steps-per-frame",
+                "2",
+                "--out",
+                "o",
+            ],
+        )
+    };
+    assert!(run("5").status.success());
+    std::fs::write(
+        dir.path().join("o").join("dam_break_surface_0004.vtu"),
+        "old",
+    )
+    .unwrap();
+    assert!(run("2").status.success());
+    assert_eq!(
+        entries(&dir.path().join("o")),
+        [
+            "dam_break.pvd",
+            "dam_break_0000.vtu",
+            "dam_break_0001.vtu",
+            "dam_break_checkpoint_0000.bin",
+            "dam_break_checkpoint_0001.bin"
+        ]
+    );
+    std::fs::write(dir.path().join("o").join("notes.txt"), "mine").unwrap();
+    let refused = run("3");
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        text(&refused.stderr).contains("notes.txt"),
+        "{}",
+        text(&refused.stderr)
+    );
+    assert!(
+        dir.path().join("o").join("dam_break_0001.vtu").exists(),
+        "nothing removed"
+    );
+}
+
+#[test]
+fn a_file_named_like_a_built_in_scene_is_taken_and_the_run_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("drop"), GOOD).unwrap();
+    let file = sparsph(dir.path(), &["run", "drop", "--out", "a"]);
+    assert!(file.status.success(), "{}", text(&file.stderr));
+    assert!(
+        text(&file.stderr).contains("running the file"),
+        "{}",
+        text(&file.stderr)
+    );
+    assert!(
+        dir.path().join("a").join("good.pvd").exists(),
+        "the file's scene ran"
+    );
+    let built_in = sparsph(
+        dir.path(),
+        &["run", "builtin:drop", "--frames", "2", "--out", "b"],
+    );
+    assert!(built_in.status.success(), "{}", text(&built_in.stderr));
+    assert!(
+        dir.path().join("b").join("drop.pvd").exists(),
+        "the built-in scene ran"
+    );
 }

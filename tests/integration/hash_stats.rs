@@ -6,8 +6,9 @@
 use std::path::Path;
 
 use sparsph::hash::stats::Stats;
+use sparsph::io::OutputOptions;
 use sparsph::io::vtk::read_vtu;
-use sparsph::run::{RunOptions, RunSettings, frame_file_name, hash_stats_file_name, run};
+use sparsph::run::{RunSettings, frame_file_name, hash_stats_file_name, run};
 use sparsph::{Scene, Simulation};
 
 #[test]
@@ -19,7 +20,7 @@ fn hash_stats_run_writes_one_csv_row_per_frame_and_the_figures_into_each_frame()
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let settings = RunSettings {
-        options: RunOptions { hash_stats: true },
+        options: OutputOptions { hash_stats: true },
         ..RunSettings::default()
     };
     run(&scene, dir.path(), &settings, |_, _| {}).unwrap();

@@ -354,7 +354,7 @@ fn a_run_with_solids_lists_their_surface_beside_every_frame_on_any_thread_count(
     assert_eq!(text.matches("part=\"1\"").count(), 3, "{text}");
     // The box as 12 triangles, read back by vtkio.
     let solids = one.path().join(solids_file_name("spheric_test2"));
-    let vtk = vtkio::Vtk::import(&solids).unwrap();
+    let vtk = super::readers::vtkio_read(&solids);
     let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
         panic!("not an UnstructuredGrid")
     };
@@ -453,7 +453,7 @@ fn a_run_with_a_moving_solid_writes_it_each_frame_and_resumes_to_identical_frame
             std::fs::copy(whole.path().join(&name), part.path().join(&name)).unwrap();
         }
     }
-    resume(part.path(), None, |_, _| {}).unwrap();
+    resume(part.path(), None, None, |_, _| {}).unwrap();
     for name in [
         frame_file_name("moving", 3),
         moving_solids_file_name("moving", 3),

@@ -150,7 +150,7 @@ fn a_run_with_an_emitter_counts_it_in_every_frame_and_resumes_to_identical_frame
             std::fs::copy(whole.path().join(&name), part.path().join(&name)).unwrap();
         }
     }
-    resume(part.path(), None, |_, _| {}).unwrap();
+    resume(part.path(), None, None, |_, _| {}).unwrap();
     let name = frame_file_name("jet", 5);
     let a = std::fs::read(whole.path().join(&name)).unwrap();
     let b = std::fs::read(part.path().join(&name)).unwrap();

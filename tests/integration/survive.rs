@@ -198,7 +198,7 @@ fn a_corrupt_newest_checkpoint_is_passed_over_for_an_older_one() {
     let newest = &kept[0].1;
     let bytes = std::fs::read(newest).unwrap();
     std::fs::write(newest, &bytes[..bytes.len() - 100]).unwrap();
-    let summary = resume(dir.path(), None, |_, _| {}).unwrap();
+    let summary = resume(dir.path(), None, None, |_, _| {}).unwrap();
     assert_eq!(summary.skipped_checkpoints.len(), 1);
     assert!(summary.skipped_checkpoints[0].contains("dam_break_checkpoint_0006.bin"));
     assert_eq!(summary.frames, 7);
@@ -206,7 +206,9 @@ fn a_corrupt_newest_checkpoint_is_passed_over_for_an_older_one() {
     for (_, path) in checkpoint::list(dir.path(), "dam_break").unwrap() {
         std::fs::write(&path, b"SPHCKPT\0garbage").unwrap();
     }
-    let e = resume(dir.path(), None, |_, _| {}).unwrap_err().to_string();
+    let e = resume(dir.path(), None, None, |_, _| {})
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("dam_break_checkpoint_0006.bin"), "{e}");
 }
 
@@ -239,7 +241,7 @@ fn resumes_to_byte_identical_frames(skin: &str) {
     for f in 5..7 {
         std::fs::remove_file(dir.path().join(frame_file_name("dam_break", f))).unwrap();
     }
-    let summary = resume(dir.path(), None, |_, _| {}).unwrap();
+    let summary = resume(dir.path(), None, None, |_, _| {}).unwrap();
     assert_eq!(summary.frames, 7);
     for f in 5..7 {
         assert!(
@@ -254,7 +256,7 @@ fn a_checkpoint_of_another_scene_is_refused_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     run(&short_scene(), dir.path(), &settings(3), |_, _| {}).unwrap();
     let other = Scene::built_in("dam_break", &["frames=7".into(), "h=0.04".into()]).unwrap();
-    let e = resume(dir.path(), Some(&other), |_, _| {})
+    let e = resume(dir.path(), Some(&other), None, |_, _| {})
         .unwrap_err()
         .to_string();
     assert!(
@@ -358,7 +360,15 @@ fn resume_without_a_checkpoint_says_so() {
         "--frames",
         "3",
     ]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("drop --frames"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint"));
+    let out = sparsph(&[
+        "run",
+        "--resume",
+        dir.path().to_str().unwrap(),
+        "--set",
+        "h=0.03",
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("drop --set"));
 }
 
 fn hash_of(positions: Vec<DVec3>, h: f64) -> (SpatialHash, Particles) {

@@ -1,0 +1,314 @@
+//! Consumes the bytes of a VTK XML UnstructuredGrid file with raw appended data (as
+//! [`super::encode`] writes it, uncompressed, zlib or LZ4) and produces its data arrays:
+//! the FieldData scalars, the point arrays and the points, by name.
+
+use std::io::Read;
+
+use super::xml::{Tag, parse_tag};
+
+/// Where a data array sits in the dataset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Section {
+    FieldData,
+    PointData,
+    CellData,
+    Points,
+    Cells,
+}
+
+/// One decoded data array, its values widened to `f64` (exact for every type sparsph writes).
+#[derive(Debug)]
+pub(super) struct Array {
+    pub(super) section: Section,
+    pub(super) name: String,
+    pub(super) components: usize,
+    pub(super) values: Vec<f64>,
+}
+
+/// A decoded file: the piece's point count and every data array.
+#[derive(Debug)]
+pub(super) struct Decoded {
+    pub(super) points: usize,
+    pub(super) arrays: Vec<Array>,
+}
+
+impl Decoded {
+    /// The array called `name` in `section`.
+    pub(super) fn get(&self, section: Section, name: &str) -> Option<&Array> {
+        self.arrays
+            .iter()
+            .find(|a| a.section == section && a.name == name)
+    }
+}
+
+/// The compressor named in the `<VTKFile>` tag.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Compressor {
+    None,
+    Zlib,
+    Lz4,
+}
+
+/// Decodes a whole file; errors are messages for `Error::Vtk`.
+pub(super) fn decode(bytes: &[u8]) -> Result<Decoded, String> {
+    let marker = find(bytes, b"<AppendedData").ok_or(
+        "no <AppendedData> section: sparsph reads VTK XML files with raw appended data, as it \
+         and ParaView write them",
+    )?;
+    let head = std::str::from_utf8(&bytes[..marker]).map_err(|_| "the XML head is not UTF-8")?;
+    let appended_tag = &bytes[marker + b"<AppendedData".len()..];
+    let tag_end = find(appended_tag, b">").ok_or("unterminated <AppendedData> tag")?;
+    let tag_text =
+        std::str::from_utf8(&appended_tag[..=tag_end]).map_err(|_| "bad <AppendedData> tag")?;
+    let tag = parse_tag(tag_text)?;
+    if tag.get("encoding") != Some("raw") {
+        return Err(format!(
+            "appended data of encoding {:?}; only raw appended data is read",
+            tag.get("encoding")
+        ));
+    }
+    let after = &appended_tag[tag_end + 1..];
+    let underscore = after
+        .iter()
+        .position(|&b| b == b'_')
+        .ok_or("the appended data does not start with `_`")?;
+    let data = &after[underscore + 1..];
+    let (compressor, wide_header) = file_encoding(head)?;
+    let mut decoded = Decoded {
+        points: 0,
+        arrays: Vec::new(),
+    };
+    walk(head, |element, tag, section| {
+        match element {
+            "Piece" => decoded.points = count(tag, "NumberOfPoints")?,
+            "DataArray" => {
+                let section = section.ok_or("a <DataArray> outside every known section")?;
+                decoded
+                    .arrays
+                    .push(array(tag, section, data, compressor, wide_header)?);
+            }
+            _ => {}
+        }
+        Ok(())
+    })?;
+    Ok(decoded)
+}
+
+/// The compressor and whether headers are UInt64 (else UInt32), from the `<VTKFile>` tag.
+fn file_encoding(head: &str) -> Result<(Compressor, bool), String> {
+    let at = head.find("<VTKFile").ok_or("no <VTKFile> element")?;
+    let tag = parse_tag(&head[at + "<VTKFile".len()..])?;
+    if tag.get("type") != Some("UnstructuredGrid") {
+        return Err(format!(
+            "a {:?} file, not an UnstructuredGrid",
+            tag.get("type")
+        ));
+    }
+    if tag.get("byte_order").is_some_and(|b| b != "LittleEndian") {
+        return Err("big-endian data is not read".into());
+    }
+    let wide = match tag.get("header_type") {
+        None | Some("UInt32") => false,
+        Some("UInt64") => true,
+        Some(other) => return Err(format!("unknown header_type {other:?}")),
+    };
+    let compressor = match tag.get("compressor") {
+        None => Compressor::None,
+        Some("vtkZLibDataCompressor") => Compressor::Zlib,
+        Some("vtkLZ4DataCompressor") => Compressor::Lz4,
+        Some(other) => return Err(format!("compressor {other:?} is not read")),
+    };
+    Ok((compressor, wide))
+}
+
+/// Calls `visit(element, tag, section)` for each start tag of the head in order, `section`
+/// being the data section it lies in.
+fn walk(
+    head: &str,
+    mut visit: impl FnMut(&str, &Tag, Option<Section>) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut section = None;
+    let mut rest = head;
+    while let Some(at) = rest.find('<') {
+        rest = &rest[at + 1..];
+        if let Some(closing) = rest.strip_prefix('/') {
+            let name_end = closing.find('>').ok_or("unterminated closing tag")?;
+            if section_of(&closing[..name_end]).is_some() {
+                section = None;
+            }
+            rest = &closing[name_end..];
+            continue;
+        }
+        if rest.starts_with('?') || rest.starts_with('!') {
+            continue;
+        }
+        let name_end = rest
+            .find(|c: char| c.is_whitespace() || c == '>' || c == '/')
+            .ok_or("unterminated start tag")?;
+        let (element, attributes) = rest.split_at(name_end);
+        let tag = parse_tag(attributes).map_err(|e| format!("<{element}>: {e}"))?;
+        if let Some(s) = section_of(element) {
+            section = (!tag.self_closing).then_some(s);
+        }
+        visit(element, &tag, section)?;
+        rest = tag.after;
+    }
+    Ok(())
+}
+
+fn section_of(element: &str) -> Option<Section> {
+    Some(match element {
+        "FieldData" => Section::FieldData,
+        "PointData" => Section::PointData,
+        "CellData" => Section::CellData,
+        "Points" => Section::Points,
+        "Cells" => Section::Cells,
+        _ => return None,
+    })
+}
+
+fn count(tag: &Tag, key: &str) -> Result<usize, String> {
+    let value = tag.get(key).ok_or_else(|| format!("no {key}"))?;
+    value
+        .trim()
+        .parse()
+        .map_err(|_| format!("{key}=\"{value}\" is not a count"))
+}
+
+/// Decodes the `<DataArray>` of `tag` from the appended `data`.
+fn array(
+    tag: &Tag,
+    section: Section,
+    data: &[u8],
+    compressor: Compressor,
+    wide_header: bool,
+) -> Result<Array, String> {
+    let name = tag.get("Name").unwrap_or_default().to_string();
+    let fail = |message: String| format!("array `{name}`: {message}");
+    if tag.get("format") != Some("appended") {
+        return Err(fail(format!(
+            "format {:?}; only appended arrays are read",
+            tag.get("format")
+        )));
+    }
+    let components = match tag.get("NumberOfComponents") {
+        None => 1,
+        Some(_) => count(tag, "NumberOfComponents").map_err(fail)?,
+    };
+    let scalar = tag.get("type").ok_or_else(|| fail("no type".into()))?;
+    let offset = count(tag, "offset").map_err(fail)?;
+    let at = data
+        .get(offset..)
+        .ok_or_else(|| fail(format!("offset {offset} lies past the end of the file")))?;
+    let bytes = match compressor {
+        Compressor::None => uncompressed(at, wide_header),
+        compressor => decompress(at, wide_header, compressor),
+    }
+    .map_err(fail)?;
+    let values = widen(scalar, &bytes).map_err(fail)?;
+    Ok(Array {
+        section,
+        name,
+        components,
+        values,
+    })
+}
+
+/// Reads header word `i` (UInt64 or UInt32).
+fn word(bytes: &[u8], i: usize, wide: bool) -> Result<usize, String> {
+    let size = if wide { 8 } else { 4 };
+    let raw = bytes
+        .get(i * size..(i + 1) * size)
+        .ok_or("the file ends inside an array header")?;
+    let value = if wide {
+        u64::from_le_bytes(raw.try_into().expect("8 bytes"))
+    } else {
+        u32::from_le_bytes(raw.try_into().expect("4 bytes")) as u64
+    };
+    usize::try_from(value).map_err(|_| format!("header value {value} is too large"))
+}
+
+fn uncompressed(at: &[u8], wide: bool) -> Result<Vec<u8>, String> {
+    let len = word(at, 0, wide)?;
+    let start = if wide { 8 } else { 4 };
+    at.get(start..start + len)
+        .map(<[u8]>::to_vec)
+        .ok_or_else(|| format!("the file ends inside the array's {len} bytes"))
+}
+
+fn decompress(at: &[u8], wide: bool, compressor: Compressor) -> Result<Vec<u8>, String> {
+    let (blocks, block, last) = (word(at, 0, wide)?, word(at, 1, wide)?, word(at, 2, wide)?);
+    let size = if wide { 8 } else { 4 };
+    let mut start = size * (3 + blocks);
+    let mut out = Vec::new();
+    for b in 0..blocks {
+        let packed = word(at, 3 + b, wide)?;
+        let input = at
+            .get(start..start + packed)
+            .ok_or("the file ends inside a compressed block")?;
+        let expected = if b + 1 == blocks && last > 0 {
+            last
+        } else {
+            block
+        };
+        let before = out.len();
+        match compressor {
+            Compressor::Zlib => {
+                flate2::read::ZlibDecoder::new(input)
+                    .take(expected as u64)
+                    .read_to_end(&mut out)
+                    .map_err(|e| format!("block {b} does not inflate: {e}"))?;
+            }
+            Compressor::Lz4 => {
+                out.resize(before + expected, 0);
+                lz4_flex::block::decompress_into(input, &mut out[before..])
+                    .map_err(|e| format!("block {b} is not LZ4: {e}"))?;
+            }
+            Compressor::None => unreachable!("uncompressed arrays have no blocks"),
+        }
+        if out.len() - before != expected {
+            return Err(format!(
+                "block {b} holds {} bytes, its header says {expected}",
+                out.len() - before
+            ));
+        }
+        start += packed;
+    }
+    Ok(out)
+}
+
+/// The little-endian values of VTK type `scalar` in `bytes`, as `f64`.
+fn widen(scalar: &str, bytes: &[u8]) -> Result<Vec<f64>, String> {
+    macro_rules! each {
+        ($t:ty) => {{
+            let size = std::mem::size_of::<$t>();
+            if bytes.len() % size != 0 {
+                return Err(format!(
+                    "{} bytes do not hold whole {scalar} values",
+                    bytes.len()
+                ));
+            }
+            bytes
+                .chunks_exact(size)
+                .map(|c| <$t>::from_le_bytes(c.try_into().expect("whole values")) as f64)
+                .collect()
+        }};
+    }
+    Ok(match scalar {
+        "Float64" => each!(f64),
+        "Float32" => each!(f32),
+        "UInt8" => each!(u8),
+        "Int8" => each!(i8),
+        "UInt16" => each!(u16),
+        "Int16" => each!(i16),
+        "UInt32" => each!(u32),
+        "Int32" => each!(i32),
+        "UInt64" => each!(u64),
+        "Int64" => each!(i64),
+        other => return Err(format!("unknown type {other:?}")),
+    })
+}
+
+fn find(haystack: &[u8], needle: &[u8]) -> Option<usize> {
+    haystack.windows(needle.len()).position(|w| w == needle)
+}
