@@ -62,26 +62,6 @@ pub enum Error {
         files: Vec<String>,
     },
 
-    /// A particle's cell lies outside the range the Morton key can hold.
-    #[error(
-        "particle {id} at {axis} = {coordinate} m lies in cell {cell}, outside the Morton range \
-         [{min}, {max}] of the spatial hash"
-    )]
-    OutOfMortonRange {
-        /// Stable id of the particle.
-        id: u32,
-        /// `x`, `y` or `z`.
-        axis: char,
-        /// The coordinate (m).
-        coordinate: f64,
-        /// The integer cell coordinate it falls in.
-        cell: i64,
-        /// Smallest representable cell coordinate.
-        min: i64,
-        /// Largest representable cell coordinate.
-        max: i64,
-    },
-
     /// The state became non-finite: the run stopped after the last good frame.
     #[error(
         "the simulation blew up at step {step} (t = {time} s): particle {id} has {quantity} = \
@@ -124,10 +104,6 @@ pub enum Error {
         /// What to change.
         hint: &'static str,
     },
-
-    /// A command-line request that the library cannot honour.
-    #[error("{0}")]
-    Usage(String),
 }
 
 /// A scene that breaks a rule, with where it was read from.

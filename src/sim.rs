@@ -982,11 +982,6 @@ impl Simulation {
         max_norm(&self.particles.velocity)
     }
 
-    /// The length of the last step (s).
-    pub fn last_time_step(&self) -> f64 {
-        self.last_dt
-    }
-
     /// Bytes held by the particle state, the hash and every per-step buffer.
     pub fn allocated_bytes(&self) -> usize {
         self.particles.allocated_bytes()

@@ -1,7 +1,7 @@
 //! Consumes the `[output]` table of a scene file's mirror and produces the validated
 //! [`Output`]: how frames are compressed and which point arrays they hold.
 
-use super::Validator;
+use super::validate::Validator;
 use super::file::{OutputFile, S};
 use crate::error::SceneError;
 

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3};
 
 use super::file::{ScaleFile, SlipName, SolidFile, SolidShapeName};
-use super::{Domain, S, Validator, Vector};
+use super::validate::Validator;
+use super::{Domain, S, Vector};
 use crate::error::SceneError;
 use crate::solids::mesh::TriMesh;
 use crate::solids::{Motion, Solid, SolidShape, rotation_xyz};

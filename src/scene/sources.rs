@@ -6,7 +6,8 @@ use std::ops::Range;
 
 use super::file::{EmitterFile, OpeningName};
 use super::fill::MAX_PARTICLES;
-use super::{Domain, S, Validator, Vector};
+use super::validate::Validator;
+use super::{Domain, S, Vector};
 use crate::error::SceneError;
 use crate::solids::Solid;
 use crate::sources::{Emitter, Opening};
