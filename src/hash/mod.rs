@@ -70,8 +70,7 @@ pub enum CellSize {
     /// on the side of the cell's centre where the particle is. The default:
     /// a cell holds about 8 times as many particles as one of side `h`, so
     /// its lookups serve 8 times as many, and the blocked distance tests
-    /// fill their lanes; faster on every shipped scene (README, "Measured
-    /// figures").
+    /// fill their lanes; faster on every shipped scene (docs/performance.md).
     #[default]
     #[serde(rename = "2h")]
     TwoH,

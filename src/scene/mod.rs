@@ -27,9 +27,9 @@ use crate::hash::table::TableConfig;
 use crate::solids::Solid;
 use crate::sources::Emitter;
 use file::{S, SceneFile, ShapeName};
-use validate::Validator;
 pub use fill::InitialState;
 pub use output::{Compression, Output, PointArray};
+use validate::Validator;
 
 /// The scene that `sparsph run` runs when given none: the course dam break.
 pub const DAM_BREAK: &str = include_str!("../../scenes/dam_break.toml");
@@ -337,8 +337,7 @@ pub struct Scene {
 /// course dam break from rest, `wcsph` Martin & Moyce; 0.1 was slightly
 /// faster on the moving dam break and the hydrostatic column), and below
 /// 0.088, where the course lattice's second shell (`sqrt 2` spacings =
-/// `1.088 h`) would enter the lists and triple them (README, "Measured
-/// figures").
+/// `1.088 h`) would enter the lists and triple them (docs/performance.md).
 pub const DEFAULT_SKIN: f64 = 0.08;
 
 /// The largest number of lattice steps per axis the `course` lattice may

@@ -1,8 +1,8 @@
 //! Consumes the `[output]` table of a scene file's mirror and produces the validated
 //! [`Output`]: how frames are compressed and which point arrays they hold.
 
-use super::validate::Validator;
 use super::file::{OutputFile, S};
+use super::validate::Validator;
 use crate::error::SceneError;
 
 /// How the binary data of a frame is compressed (`output.compression`). Every choice writes

@@ -28,7 +28,12 @@ impl Validator<'_> {
         self.source.error(span, message)
     }
 
-    pub(super) fn finite<T: Copy>(&self, key: &str, v: &S<T>, values: &[f64]) -> Result<(), SceneError> {
+    pub(super) fn finite<T: Copy>(
+        &self,
+        key: &str,
+        v: &S<T>,
+        values: &[f64],
+    ) -> Result<(), SceneError> {
         match values.iter().find(|x| !x.is_finite()) {
             Some(bad) => Err(self.error(
                 v.span(),
@@ -38,7 +43,12 @@ impl Validator<'_> {
         }
     }
 
-    pub(super) fn positive(&self, key: &str, v: Option<S<f64>>, default: f64) -> Result<f64, SceneError> {
+    pub(super) fn positive(
+        &self,
+        key: &str,
+        v: Option<S<f64>>,
+        default: f64,
+    ) -> Result<f64, SceneError> {
         let Some(v) = v else { return Ok(default) };
         let x = *v.get_ref();
         self.finite(key, &v, &[x])?;
@@ -75,7 +85,12 @@ impl Validator<'_> {
         Ok(DVec3::from_array(*v.get_ref()))
     }
 
-    pub(super) fn count(&self, key: &str, v: Option<S<i64>>, default: u32) -> Result<u32, SceneError> {
+    pub(super) fn count(
+        &self,
+        key: &str,
+        v: Option<S<i64>>,
+        default: u32,
+    ) -> Result<u32, SceneError> {
         let Some(v) = v else { return Ok(default) };
         let x = *v.get_ref();
         if x < 1 || x > u32::MAX as i64 {
@@ -150,8 +165,8 @@ impl Validator<'_> {
             bodies.push(self.body(i, b.into_inner(), span.clone(), &domain)?);
             spans.push(span);
         }
-        let wcsph_sound_speed = given_c0
-            .unwrap_or_else(|| default_sound_speed(gravity, &domain, &bodies, &emitters));
+        let wcsph_sound_speed =
+            given_c0.unwrap_or_else(|| default_sound_speed(gravity, &domain, &bodies, &emitters));
         let scene = Scene {
             name,
             description: f.description.map(|d| d.into_inner()).unwrap_or_default(),
@@ -190,7 +205,13 @@ impl Validator<'_> {
         let Some(n) = name else {
             return Ok(default_name
                 .chars()
-                .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
                 .collect());
         };
         let s = n.get_ref().clone();
@@ -262,9 +283,11 @@ impl Validator<'_> {
         };
         let span = dt.span();
         match dt.into_inner() {
-            DtFile::Seconds(x) => Ok(TimeStep::Fixed(
-                self.positive("dt", Some(S::new(span, x)), 0.0)?,
-            )),
+            DtFile::Seconds(x) => Ok(TimeStep::Fixed(self.positive(
+                "dt",
+                Some(S::new(span, x)),
+                0.0,
+            )?)),
             DtFile::Word(w) if w == "auto" && k == 0.0 => Err(self.error(
                 span,
                 "`dt = \"auto\"` needs a positive speed of sound, but `k = 0` gives none: set \
