@@ -12,6 +12,7 @@ use crate::hash::table::TableConfig;
 use crate::hash::{CellGeometry, CellSize, SpatialHash};
 use crate::neighbors::NeighborLists;
 use crate::particles::Particles;
+use crate::random::SplitMix64;
 use crate::scene::Scene;
 use crate::sim::{Simulation, StageTimes};
 
@@ -191,34 +192,9 @@ pub struct NeighborReport {
     pub peak_rss_per_point: Option<f64>,
 }
 
-/// A small xorshift generator (Marsaglia 2003, shifts 13, 7, 17): the
-/// benchmarks' and tools' generated points depend only on the seed.
-#[derive(Clone, Debug)]
-pub struct XorShift(u64);
-
-impl XorShift {
-    /// The generator started from `seed` (made odd, so never zero).
-    pub fn new(seed: u64) -> Self {
-        XorShift(seed | 1)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// The points of `set` with about `n` points in all.
 pub fn points(set: PointSet, n: usize, seed: u64) -> Vec<DVec3> {
-    let mut rng = XorShift::new(seed);
+    let mut rng = SplitMix64::new(seed);
     match set {
         PointSet::Lattice => {
             let side = (n as f64).cbrt().round().max(1.0) as usize;
@@ -249,11 +225,7 @@ pub fn points(set: PointSet, n: usize, seed: u64) -> Vec<DVec3> {
             ball.truncate(per);
             let mut p = Vec::with_capacity(per * 64);
             for _ in 0..64 {
-                let centre = DVec3::new(
-                    rng.unit() * 30_600.0,
-                    rng.unit() * 1_000.0,
-                    rng.unit() * 30_600.0,
-                );
+                let centre = rng.point_in(DVec3::ZERO, DVec3::new(30_600.0, 1_000.0, 30_600.0));
                 p.extend(ball.iter().map(|&b| centre + b));
             }
             p
@@ -286,12 +258,13 @@ pub fn bench_neighbors(
     let build_s = t.elapsed().as_secs_f64();
     let mut lists = NeighborLists::build(&hash, &particles.position);
     let pairs = lists.pair_count();
-    let mut rng = XorShift::new(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    // A stream of its own, not the one `points` drew the places from.
+    let mut rng = SplitMix64::new(SplitMix64::new(seed).next_u64());
     let mut times = Vec::new();
     let mut parts = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..steps.max(1) {
         for x in &mut particles.position {
-            *x += DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * (0.1 * radius);
+            *x += rng.point_in(DVec3::splat(-0.05 * radius), DVec3::splat(0.05 * radius));
         }
         let t = Instant::now();
         hash.sort(&mut particles);

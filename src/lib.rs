@@ -9,7 +9,8 @@
 //! [`density`] and [`forces`] gather over them with the [`kernel`]s;
 //! [`integrate`] advances the leapfrog and applies the walls; [`sim`] runs
 //! those stages in order; [`io`] writes VTK frames, and [`run`] drives a
-//! whole run for the [`cli`].
+//! whole run for the [`cli`]. [`random`] is the seeded generator of the
+//! benchmarks, tools and tests.
 
 pub mod bench;
 pub mod cli;
@@ -23,6 +24,7 @@ pub mod kernel;
 pub mod measure;
 pub mod neighbors;
 pub mod particles;
+pub mod random;
 pub mod run;
 pub mod scene;
 pub mod sim;

@@ -29,6 +29,7 @@ use sparsph::hash::{CellGeometry, CellSize, SpatialHash};
 use sparsph::integrate::Walls;
 use sparsph::kernel::CourseKernel;
 use sparsph::neighbors::NeighborLists;
+use sparsph::random::SplitMix64;
 use sparsph::scene::Domain;
 
 /// Support radius `h` (m) of every synthetic fixture.
@@ -105,43 +106,6 @@ pub fn tune(group: &mut BenchmarkGroup<'_, WallTime>, n: usize) {
     }
 }
 
-/// A small xorshift64 generator, so that the fixtures are reproducible
-/// without a dependency.
-#[derive(Clone, Debug)]
-pub struct XorShift(u64);
-
-impl XorShift {
-    /// A generator from a non-zero seed.
-    pub fn new(seed: u64) -> Self {
-        XorShift(seed.max(1))
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.0 = x;
-        x
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in `[lo, hi)`.
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-
-    /// Uniform in the cube `[-a, a)^3`.
-    pub fn cube(&mut self, a: f64) -> DVec3 {
-        DVec3::new(self.range(-a, a), self.range(-a, a), self.range(-a, a))
-    }
-}
-
 /// The two point distributions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Dist {
@@ -214,14 +178,10 @@ pub fn droplets(n: usize) -> Vec<DVec3> {
     let extra = n % DROPLETS;
     let r_max = ball_radius(per + 1) + 2.0 * SPACING;
     let margin = r_max + H;
-    let mut rng = XorShift::new(0x5eed_5a7c_0ffe_e123);
+    let mut rng = SplitMix64::new(0x5eed_5a7c_0ffe_e123);
     let mut centres: Vec<DVec3> = Vec::with_capacity(DROPLETS);
     while centres.len() < DROPLETS {
-        let c = DVec3::new(
-            rng.range(margin, SPARSE_BOX - margin),
-            rng.range(margin, SPARSE_BOX - margin),
-            rng.range(margin, SPARSE_BOX - margin),
-        );
+        let c = rng.point_in(DVec3::splat(margin), DVec3::splat(SPARSE_BOX - margin));
         if centres.iter().all(|&o| o.distance(c) > 2.0 * r_max + H) {
             centres.push(c);
         }

@@ -4,10 +4,12 @@
 //! the raw `KeySorter::sort` on the key array alone.
 
 use criterion::{BatchSize, BenchmarkId, Criterion};
+use glam::DVec3;
 use sparsph::Particles;
 use sparsph::hash::sort::KeySorter;
+use sparsph::random::SplitMix64;
 
-use super::{Dist, H, XorShift, fixture, sizes, tune};
+use super::{Dist, H, fixture, sizes, tune};
 
 /// Largest displacement per axis (m): a tenth of `h`, so that some
 /// particles change cells and the rest keep their order.
@@ -17,9 +19,9 @@ const JITTER: f64 = 0.1 * H;
 /// axis, still in the old order.
 fn displaced(particles: &Particles, seed: u64) -> Particles {
     let mut p = particles.clone();
-    let mut rng = XorShift::new(seed);
+    let mut rng = SplitMix64::new(seed);
     for x in &mut p.position {
-        *x += rng.cube(JITTER);
+        *x += rng.point_in(DVec3::splat(-JITTER), DVec3::splat(JITTER));
     }
     p
 }

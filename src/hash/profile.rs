@@ -150,7 +150,7 @@ mod tests {
     /// per hit and 2.5 per miss (within a few percent).
     #[test]
     fn random_keys_match_the_textbook_curve_at_load_one_half() {
-        let mut rng = crate::bench::XorShift::new(0x9e37_79b9_7f4a_7c15);
+        let mut rng = crate::random::SplitMix64::new(0x9e37_79b9_7f4a_7c15);
         let mut next = move || rng.next_u64();
         let capacity = 1 << 16;
         let mut table = CellTable::new(TableConfig {

@@ -197,6 +197,7 @@ fn first_greater(keys: &[u64], order: &[u32], pair: (u64, u32)) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::random::SplitMix64;
 
     fn check(keys: Vec<u64>) {
         let mut sorted = keys.clone();
@@ -210,13 +211,8 @@ mod tests {
 
     #[test]
     fn sort_is_stable_and_matches_the_standard_sort() {
-        let mut x = 0x1234_5678_9abc_def0u64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut rng = SplitMix64::new(0x1234_5678_9abc_def0);
+        let mut next = || rng.next_u64();
         check((0..5000).map(|_| next() >> 1).collect());
         check((0..5000).map(|_| next() % 17).collect());
         check((0..5000).map(|_| (next() % 5) << 40 | 7).collect());
@@ -224,13 +220,8 @@ mod tests {
 
     #[test]
     fn sorting_the_moved_keys_matches_the_full_sort() {
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut rng = SplitMix64::new(0x9e37_79b9_7f4a_7c15);
+        let mut next = || rng.next_u64();
         let mut sorter = KeySorter::default();
         for round in 0..50 {
             let n = 1 + (next() % 3000) as usize;

@@ -853,27 +853,11 @@ mod stl {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::random::SplitMix64;
 
-    /// xorshift64*: a fixed generator, so the random points are the same on
-    /// every run.
-    struct Rng(u64);
-
-    impl Rng {
-        fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            let bits = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-            lo + (hi - lo) * (bits as f64 / (1u64 << 53) as f64)
-        }
-
-        fn point(&mut self, lo: f64, hi: f64) -> DVec3 {
-            DVec3::new(
-                self.uniform(lo, hi),
-                self.uniform(lo, hi),
-                self.uniform(lo, hi),
-            )
-        }
+    /// A point uniform in the cube `[lo, hi)^3`.
+    fn point(rng: &mut SplitMix64, lo: f64, hi: f64) -> DVec3 {
+        rng.point_in(DVec3::splat(lo), DVec3::splat(hi))
     }
 
     /// The cube [-0.5, 0.5]^3 as 12 outward-facing triangles.
@@ -993,10 +977,10 @@ mod tests {
         let (c, r) = (DVec3::new(0.3, 0.1, -0.2), 0.5);
         let outward = TriMesh::icosphere(c, r, 3);
         let inward = reversed(&outward);
-        let mut rng = Rng(7);
+        let mut rng = SplitMix64::new(7);
         let mut inside = 0;
         for _ in 0..2000 {
-            let p = c + rng.point(-1.5 * r, 1.5 * r);
+            let p = c + point(&mut rng, -1.5 * r, 1.5 * r);
             let d = p.distance(c);
             if (d - r).abs() < 1e-2 * r {
                 continue;
@@ -1029,9 +1013,9 @@ mod tests {
     fn distance_matches_the_analytic_cube_distance() {
         let cube = unit_cube();
         assert!((cube.signed_volume() - 1.0).abs() < 1e-12);
-        let mut rng = Rng(11);
+        let mut rng = SplitMix64::new(11);
         for _ in 0..2000 {
-            let p = rng.point(-1.5, 1.5);
+            let p = point(&mut rng, -1.5, 1.5);
             let outside = (p.abs() - 0.5).max(DVec3::ZERO).length();
             let inside = (0.5 - p.abs()).min_element();
             let expected = if outside > 0.0 { outside } else { inside };
@@ -1187,9 +1171,9 @@ mod tests {
         let r = 0.1;
         assert_eq!(mesh.triangles.len(), 1280);
         assert!((mesh.volume() / (4.0 / 3.0 * PI * r * r * r) - 1.0).abs() < 0.02);
-        let mut rng = Rng(3);
+        let mut rng = SplitMix64::new(3);
         for _ in 0..500 {
-            let p = rng.point(-1.5 * r, 1.5 * r);
+            let p = point(&mut rng, -1.5 * r, 1.5 * r);
             if (p.length() - r).abs() >= 1e-2 * r {
                 assert_eq!(mesh.contains(p), p.length() < r, "{p}");
             }

@@ -12,10 +12,10 @@ use glam::{DVec3, I64Vec3};
 use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError};
 use sparsph::Particles;
-use sparsph::bench::XorShift;
 use sparsph::hash::table::{HashFunction, MIN_CAPACITY, Probing, TableConfig};
 use sparsph::hash::{CellGeometry, CellSize, SpatialHash, morton};
 use sparsph::neighbors::{NeighborLists, skin_travel, within};
+use sparsph::random::SplitMix64;
 
 /// A directed pair of original particle indices (ids).
 type Pair = (u32, u32);
@@ -669,7 +669,7 @@ fn pairs_missed_after_a_move(
     skin: f64,
     cell_size: CellSize,
     scale: f64,
-    rng: &mut XorShift,
+    rng: &mut SplitMix64,
 ) -> (Vec<Pair>, usize) {
     let side = points.iter().fold(DVec3::ZERO, |m, &x| m.max(x));
     let geometry = CellGeometry::new(0.5 * side, h * (1.0 + skin), cell_size);
@@ -680,12 +680,13 @@ fn pairs_missed_after_a_move(
         .iter()
         .enumerate()
         .map(|(i, &x)| {
-            let length = travel * (0.9 + 0.1 * rng.unit()).min(1.0 - 1e-12);
+            let length = travel * (0.9 + 0.1 * rng.next_f64()).min(1.0 - 1e-12);
             let towards = points[(i * 7 + 1) % points.len()] - x;
             let direction = if i % 2 == 0 && towards.length() > 0.0 {
                 towards.normalize()
             } else {
-                DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5).normalize()
+                rng.point_in(DVec3::splat(-0.5), DVec3::splat(0.5))
+                    .normalize()
             };
             x + direction * length
         })
@@ -706,10 +707,10 @@ fn pairs_missed_after_a_move(
 #[test]
 fn lists_searched_with_a_skin_hold_every_pair_within_h_until_a_particle_travels_too_far() {
     let h = 0.1;
-    let mut rng = XorShift::new(7);
+    let mut rng = SplitMix64::new(7);
     let side = box_side(3000, h, 30.0);
     let points: Vec<DVec3> = (0..3000)
-        .map(|_| DVec3::new(rng.unit(), rng.unit(), rng.unit()) * side)
+        .map(|_| rng.point_in(DVec3::ZERO, DVec3::splat(side)))
         .collect();
     for skin in [0.05, 0.2, 0.5] {
         for cell_size in CELL_SIZES {

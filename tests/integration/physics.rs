@@ -8,6 +8,8 @@ use sparsph::{Scene, Simulation};
 /// One row of `tests/data/course_fingerprint.csv`.
 struct Fingerprint {
     frame: u32,
+    /// Simulated time (s), to the table's four decimals.
+    time: f64,
     mean_rho: f64,
     com: DVec3,
     max_x: f64,
@@ -21,6 +23,7 @@ fn course_fingerprint() -> Vec<Fingerprint> {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
             Fingerprint {
                 frame: v[0] as u32,
+                time: v[1],
                 mean_rho: v[2],
                 com: DVec3::new(v[5], v[6], v[7]),
                 max_x: v[9],
@@ -119,13 +122,52 @@ fn a_skin_that_saves_no_search_is_dropped() {
     assert!(side(&sim) > plain, "a frame takes the skin up again");
 }
 
+/// How far sparsph may lie from the course's fingerprint: what two runs of
+/// the course code that differ only in floating-point summation order (all
+/// pairs against binned) agree to (`docs/course-model.md`, "Measured
+/// fingerprint of the course code"): the centre of mass to 2e-3 m on each
+/// axis, the mean density to 0.1 %, the front (largest x) to 3e-3 m.
+///
+/// Measured (the runs of these tests): centre of mass within 3.6e-4 m and
+/// mean density within 5.2e-4 at frames 10 and 20; the front within 2.7e-4
+/// m at frame 10, but 6.1e-3 to 1.16e-2 m behind the course at frame 20
+/// (0.7186-0.7242 m against 0.73025 m; `sparsph run`, which searches at
+/// every frame, gives 0.7201 m). There the front is chaotic at the
+/// centimetre level: the sparsph runs above differ only in the order of
+/// their sums and already spread over 5.6e-3 m; storing positions in `f32`
+/// as the course does (tried, not kept) brings frame 10 to the table's
+/// last digit but leaves the frame-20 front at 0.714-0.723 m; changing the
+/// mass by 3e-5 (relative) moves it by 1-4 cm (the course model's own
+/// figure is 1.5e-2 m). The course's two variants agreeing to 3e-3 m there
+/// is a sample of two; the frame-20 front keeps a bound of 2e-2 m.
+struct Tolerance {
+    /// Largest deviation of the centre of mass on any axis (m).
+    com: f64,
+    /// Largest relative deviation of the mean density.
+    mean_density: f64,
+    /// Largest deviation of the front at frames up to 10 (m).
+    front: f64,
+    /// Largest deviation of the front at frame 20 (m).
+    late_front: f64,
+}
+
+const COURSE_VARIANTS: Tolerance = Tolerance {
+    com: 2e-3,
+    mean_density: 1e-3,
+    front: 3e-3,
+    late_front: 2e-2,
+};
+
 /// Runs the dam break with `overrides` through frames 10 and 20, checking
-/// the course fingerprint at each; returns the simulation at frame 20 and
+/// the course fingerprint at each (frame `k` is after step `1 + 100 k`,
+/// densities recomputed at the frame's positions, as the course measured
+/// it) within [`COURSE_VARIANTS`]; returns the simulation at frame 20 and
 /// its neighbour searches.
 fn dam_break_matches_the_course_fingerprint(overrides: &[&str]) -> (Simulation, u64) {
     let overrides: Vec<String> = overrides.iter().map(|o| o.to_string()).collect();
     let scene = Scene::built_in("dam_break", &overrides).unwrap();
     let mut sim = Simulation::new(&scene);
+    let tolerance = COURSE_VARIANTS;
     for row in course_fingerprint() {
         while sim.steps() < scene.frame_step(row.frame).unwrap() {
             sim.step();
@@ -136,18 +178,38 @@ fn dam_break_matches_the_course_fingerprint(overrides: &[&str]) -> (Simulation, 
         let com = sim.centre_of_mass();
         let max_x = p.position.iter().map(|x| x.x).fold(f64::MIN, f64::max);
         let f = row.frame;
+        let (com_gap, density_gap, front_gap) = (
+            (com - row.com).abs().max_element(),
+            (mean_rho - row.mean_rho) / row.mean_rho,
+            max_x - row.max_x,
+        );
+        eprintln!(
+            "{overrides:?}, frame {f}: centre of mass {com_gap:.2e} m, mean density \
+             {density_gap:+.2e}, front {front_gap:+.2e} m from the course's"
+        );
         assert!(
-            (com - row.com).abs().max_element() < 5e-3,
+            (sim.time() - row.time).abs() < 5e-5,
+            "frame {f} at t = {} s, the course's at {} s",
+            sim.time(),
+            row.time
+        );
+        assert!(
+            com_gap <= tolerance.com,
             "frame {f}: centre of mass {com} vs the course's {}",
             row.com
         );
         assert!(
-            ((mean_rho - row.mean_rho) / row.mean_rho).abs() < 5e-3,
+            density_gap.abs() <= tolerance.mean_density,
             "frame {f}: mean density {mean_rho} vs {}",
             row.mean_rho
         );
+        let front = if f <= 10 {
+            tolerance.front
+        } else {
+            tolerance.late_front
+        };
         assert!(
-            (max_x - row.max_x).abs() < 2e-2,
+            front_gap.abs() <= front,
             "frame {f}: front {max_x} vs {}",
             row.max_x
         );

@@ -1,7 +1,9 @@
 //! Consumes sparse scenes (droplets in huge domains, open sides, the Martin
-//! & Moyce column) and produces checks that memory does not grow with the
-//! domain, that position precision does not depend on where a droplet is,
-//! and that mass, momentum and shape behave as physics requires.
+//! & Moyce column) and produces checks that a domain beyond the Morton
+//! range is refused, that position precision does not depend on where a
+//! droplet is, and that mass, momentum and shape behave as physics
+//! requires. (That memory does not grow with the domain is counted in
+//! `tests/memory.rs`.)
 
 use glam::DVec3;
 use sparsph::measure::surge_front;
@@ -40,32 +42,6 @@ fn droplets(side: f64, offset: DVec3) -> Scene {
         );
     }
     Scene::parse(&text, "droplets test scene", "droplets", &[]).unwrap()
-}
-
-#[test]
-fn hash_and_buffers_cost_the_same_in_a_10_m_and_a_10_km_domain() {
-    let small = droplets(10.0, DVec3::ZERO);
-    let huge = droplets(10_000.0, DVec3::ZERO);
-    let mut a = Simulation::new(&small);
-    let mut b = Simulation::new(&huge);
-    for _ in 0..50 {
-        a.step();
-        b.step();
-    }
-    assert_eq!(a.particles().len(), b.particles().len());
-    assert_eq!(
-        a.hash().table().capacity(),
-        b.hash().table().capacity(),
-        "table capacity"
-    );
-    assert_eq!(a.hash().cells().len(), b.hash().cells().len());
-    assert_eq!(a.allocated_bytes(), b.allocated_bytes(), "allocated bytes");
-    // Sized from the particles, never from the 10^18 cells of the domain.
-    let bytes_per_particle = b.allocated_bytes() as f64 / b.particles().len() as f64;
-    assert!(
-        bytes_per_particle < 400.0,
-        "{bytes_per_particle} B/particle"
-    );
 }
 
 #[test]

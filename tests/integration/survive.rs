@@ -14,6 +14,7 @@ use sparsph::hash::{CellGeometry, CellSize, SpatialHash};
 use sparsph::io::checkpoint;
 use sparsph::io::series::Series;
 use sparsph::io::vtk::read_vtu;
+use sparsph::random::SplitMix64;
 use sparsph::run::{RunSettings, frame_file_name, resume, run};
 use sparsph::{Particles, Scene};
 
@@ -130,16 +131,13 @@ fn runs_killed_at_random_moments_resume_to_byte_identical_frames() {
     );
 
     let dir = tempfile::tempdir().unwrap();
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rng = SplitMix64::new(0x9e37_79b9_7f4a_7c15);
     let mut kills = 0;
     let mut started = false;
     let mut attempts = 0;
     while kills < 20 && attempts < 60 {
         attempts += 1;
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        let delay = Duration::from_millis(15 + state % 75);
+        let delay = Duration::from_millis(15 + rng.below(75));
         let resumable = started
             && !checkpoint::list(dir.path(), "dam_break")
                 .unwrap()

@@ -23,12 +23,25 @@ fn data(name: &str) -> Curve {
     Curve::parse_csv(&std::fs::read_to_string(&path).unwrap()).unwrap()
 }
 
-/// Martin & Moyce (1952), `n^2 = 2`, with `model = "wcsph"`: the front as
-/// they measured it (the leading edge of the body on the floor, spray
-/// ignored, see `measure::column_collapse`) within 10 % on average of
-/// their Table 2 over `0.8 <= T <= 3`, unshifted; never ahead of Ritter's
-/// dry-bed bound `1 + 2T`; the residual height within 0.05 of Table 6 for
-/// `tau <= 2.45`. The run stops at t = 0.19 s (`tau` = 2.49).
+/// Martin & Moyce (1952), `n^2 = 2`, with `model = "wcsph"`, at the shipped
+/// resolution (25 particles across `a`, the run of `validate`), against
+/// their Table 2 over `0.8 <= T <= 3` and Table 6 for `tau <= 2.45`; the
+/// run stops at t = 0.19 s (`tau` = 2.49). The front is read as they
+/// measured it (the leading edge of the body on the floor, spray ignored,
+/// see `measure::column_collapse`) and is never ahead of Ritter's dry-bed
+/// bound `1 + 2T`.
+///
+/// Measured: front mean / max relative error 0.086 / 0.160 unshifted, 0.026
+/// / 0.050 with the simulation delayed by 0.175 in `T` for the time the
+/// experiment's gate took to lift; residual height 0.012 / 0.032. Unshifted,
+/// the simulated front leads the experiment's (whose gate still held the
+/// fluid back) and the largest error is early, at `T = 1.19`, `Z = 1.44`;
+/// shifted, the error stays within 5 % throughout. The front is the
+/// outermost body particle, so it moves in steps of about one spacing
+/// (`a / 25`, 0.04 in `Z`): each maximum may grow by one spacing at its
+/// point, 0.04 / 1.44 = 0.028 (front max 0.19, shifted max 0.08); the
+/// means keep bounds less than one spacing above them (front 0.10, shifted
+/// 0.03; one spacing is 0.017 on average over the points).
 #[test]
 fn martin_moyce_collapse_with_wcsph_matches_the_experiment() {
     let scene = shipped("martin_moyce.toml", &["model=wcsph", "frames=39"]);
@@ -78,8 +91,13 @@ fn martin_moyce_collapse_with_wcsph_matches_the_experiment() {
     );
     assert!(front.points >= 10, "{front:?}");
     assert!(
-        front.mean <= 0.10,
+        front.mean <= 0.10 && front.max <= 0.19,
         "front: {front:?}\nsimulated {:?}",
+        collapse.front
+    );
+    assert!(
+        shifted.mean <= 0.03 && shifted.max <= 0.08,
+        "front shifted +0.175: {shifted:?}\nsimulated {:?}",
         collapse.front
     );
     assert!(height.points >= 8, "{height:?}");

@@ -14,7 +14,6 @@ use glam::{DVec3, I64Vec3};
 use plotters::prelude::*;
 use sparsph::Scene;
 use sparsph::Simulation;
-use sparsph::bench::XorShift;
 use sparsph::hash::order::KeyOrder;
 use sparsph::hash::profile::{
     Profile, capacity_for_load, knuth_linear, profile, stencil_lookups, time_lookups,
@@ -22,6 +21,7 @@ use sparsph::hash::profile::{
 use sparsph::hash::table::{HashFunction, Probing, TableConfig};
 use sparsph::hash::{CellGeometry, CellSize, morton};
 use sparsph::io::vtk::read_vtu;
+use sparsph::random::SplitMix64;
 
 /// Profile the spatial hash on a scene's cell keys and on hostile key sets.
 #[derive(Parser)]
@@ -134,15 +134,13 @@ fn hostile() -> Vec<KeySet> {
         .map(|n| I64Vec3::new(n % 64, 0, n / 64))
         .collect();
     let line = (0..4096).map(|n| I64Vec3::new(n, 0, 0)).collect();
-    let mut rng = XorShift::new(0x2545_f491_4f6c_dd1d);
-    let mut next = move || rng.next_u64();
+    let mut rng = SplitMix64::new(0x2545_f491_4f6c_dd1d);
     let mut droplets = Vec::new();
     for _ in 0..64 {
-        let centre = I64Vec3::new(
-            (next() % 1_000_000) as i64 - 500_000,
-            (next() % 1_000) as i64,
-            (next() % 1_000_000) as i64 - 500_000,
-        );
+        let x = rng.below(1_000_000) as i64 - 500_000;
+        let y = rng.below(1_000) as i64;
+        let z = rng.below(1_000_000) as i64 - 500_000;
+        let centre = I64Vec3::new(x, y, z);
         droplets.extend(cube(4).map(|c| centre + c));
     }
     vec![

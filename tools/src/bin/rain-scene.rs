@@ -1,9 +1,11 @@
 //! Consumes a seed and a few sizes and produces the TOML text of a rain
 //! scene: droplets at random (seeded) positions over a wide area above a
-//! floor, in a domain with an open top and open sides. `scenes/rain.toml`
-//! is its output with the default arguments.
+//! floor, in a domain with an open top and open sides, drawn from
+//! `sparsph::random::SplitMix64`, so a seed means the same scene on every
+//! machine. `scenes/rain.toml` is its output with the default arguments.
 
 use clap::Parser;
+use sparsph::random::SplitMix64;
 
 /// Write a rain scene to standard output.
 #[derive(Parser)]
@@ -23,23 +25,9 @@ struct Args {
     radius: f64,
 }
 
-/// xorshift64*: a small, fixed generator, so a seed means the same scene on
-/// every machine.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let bits = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-        lo + (hi - lo) * (bits as f64 / (1u64 << 53) as f64)
-    }
-}
-
 fn main() {
     let args = Args::parse();
-    let mut rng = Rng(args.seed.max(1));
+    let mut rng = SplitMix64::new(args.seed);
     let half = 0.5 * args.area;
     let margin = 100.0;
     println!(

@@ -11,7 +11,8 @@ use anyhow::Context;
 use clap::Parser;
 use plotters::prelude::*;
 use sparsph::Scene;
-use sparsph::bench::{StepReport, XorShift, bench_steps};
+use sparsph::bench::{StepReport, bench_steps};
+use sparsph::random::SplitMix64;
 
 /// Time full steps of dense and sparse scenes from 10^4 to a few 10^6 particles.
 #[derive(Parser)]
@@ -44,16 +45,16 @@ const DENSE_H: [f64; 6] = [0.025, 0.0125, 0.01, 0.0075, 0.005, 0.0033];
 /// 1000 m square, their lowest points 0.1 to 2 m above a damped floor, open
 /// top and sides, course model at `h = 0.01`.
 fn rain(radius: f64) -> String {
-    let mut rng = XorShift::new(0x2545_f491_4f6c_dd1d);
-    let mut unit = move || rng.unit();
+    let mut rng = SplitMix64::new(0x2545_f491_4f6c_dd1d);
     let mut text = String::from(
         "name = \"rain_scaling\"\nh = 0.01\ndt = \"auto\"\nlattice = \"exact\"\n\
          [domain]\nmin = [-600, 0.0, -600]\nmax = [600, 5.0, 600]\n\
          [domain.walls]\ndefault = \"open\"\ny_min = \"reflect\"\n",
     );
     for _ in 0..64 {
-        let (x, z) = (unit() * 1000.0 - 500.0, unit() * 1000.0 - 500.0);
-        let y = radius + 0.1 + unit() * 1.9;
+        let x = rng.uniform(-500.0, 500.0);
+        let z = rng.uniform(-500.0, 500.0);
+        let y = radius + rng.uniform(0.1, 2.0);
         text.push_str(&format!(
             "[[body]]\nshape = \"sphere\"\ncenter = [{x:.4}, {y:.4}, {z:.4}]\nradius = {radius:.5}\n"
         ));
