@@ -1,8 +1,8 @@
 //! Consumes short runs and the shipped scenes and produces the checks of
-//! the hash profile: the per-frame CSV and field data of `--hash-stats`,
-//! counts that agree with the table, counting that changes no result, and
-//! the default table's probe lengths on every shipped scene and every
-//! frame of the drop.
+//! the hash profile: every frame's row of the `--hash-stats` CSV and its
+//! field data, counts that agree with the table, counting that changes no
+//! result, and the default table's probe lengths on every shipped scene
+//! and every frame of the drop.
 
 use std::path::Path;
 
@@ -13,11 +13,31 @@ use sparsph::run::{
 };
 use sparsph::{Scene, Simulation};
 
+/// The frame-data names of the headline figures and the CSV columns they
+/// repeat.
+const FIELDS: [(&str, &str); 7] = [
+    ("hash_cells", "cells"),
+    ("hash_load", "load"),
+    ("hash_hit_probes_mean", "hit_probe_mean"),
+    ("hash_miss_probes_mean", "miss_probe_mean"),
+    ("hash_collision_rate", "lookup_collision_rate"),
+    ("hash_longest_cluster", "longest_cluster"),
+    ("hash_empty_stencil_share", "empty_stencil_share"),
+];
+
+/// `--hash-stats` writes one CSV row per frame, and every row is that
+/// frame's: the table and the counted lookups of the search at the frame's
+/// positions, as a simulation advanced to the frame on its own reports
+/// them, with the table's invariants (capacity a power of two, load
+/// `cells / capacity` at most 0.4, every probe at least one slot); and each
+/// frame's field data repeat its row's headline figures. The dam break
+/// collapses over the four frames, so the rows differ.
 #[test]
-fn hash_stats_run_writes_one_csv_row_per_frame_and_the_figures_into_each_frame() {
+fn hash_stats_run_writes_every_frames_own_statistics_into_its_row_and_its_field_data() {
+    let frames = 4;
     let scene = Scene::built_in(
         "dam_break",
-        &["frames=3".into(), "steps_per_frame=10".into()],
+        &[format!("frames={frames}"), "steps_per_frame=250".into()],
     )
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -27,34 +47,70 @@ fn hash_stats_run_writes_one_csv_row_per_frame_and_the_figures_into_each_frame()
     };
     run(&scene, dir.path(), &settings, |_, _| {}).unwrap();
     let csv = std::fs::read_to_string(dir.path().join(hash_stats_file_name("dam_break"))).unwrap();
-    let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines.len(), 1 + 3, "{csv}");
-    assert!(lines[0].starts_with("frame,time,cells,capacity,load,hit_probe_mean"));
-    let columns = lines[0].split(',').count();
-    for (k, line) in lines[1..].iter().enumerate() {
-        let fields: Vec<&str> = line.split(',').collect();
-        assert_eq!(fields.len(), columns);
-        assert_eq!(fields[0], k.to_string());
-        let load: f64 = fields[4].parse().unwrap();
-        assert!(load > 0.0 && load <= 0.4, "{line}");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[..2], ["frame", "time"], "{csv}");
+    assert_eq!(header[2..].join(","), Stats::CSV_HEADER);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), frames, "{csv}");
+
+    let mut sim = Simulation::new(&scene);
+    sim.count_lookups(true);
+    for (k, row) in rows.iter().enumerate() {
+        advance_to_frame(&mut sim, &scene, k as u32);
+        sim.refresh_density();
+        assert_eq!(row.len(), header.len(), "frame {k}: {row:?}");
+        assert_eq!(row[0], k.to_string());
+        assert_eq!(row[1], format!("{:.9}", sim.time()), "frame {k}");
+        assert_eq!(
+            row[2..].join(","),
+            sim.hash_stats().csv_row(),
+            "frame {k}: the row is not the statistics of the frame's search"
+        );
+
+        let column = |name: &str| -> f64 {
+            let i = header.iter().position(|h| *h == name).unwrap();
+            row[i].parse().unwrap()
+        };
+        let (cells, capacity, load) = (column("cells"), column("capacity"), column("load"));
+        assert!((capacity as u64).is_power_of_two(), "frame {k}: {row:?}");
+        assert!((load - cells / capacity).abs() < 1e-6, "frame {k}: {row:?}");
+        assert!(load > 0.0 && load <= 0.4, "frame {k}: load {load}");
+        // Each occupied cell looks up the 27 cells around it (itself among
+        // them), once for each task that meets it.
+        assert!(column("lookups") >= 27.0 * cells, "frame {k}: {row:?}");
+        assert!(column("hit_probe_mean") >= 1.0, "frame {k}: {row:?}");
+        assert!(column("miss_probe_mean") >= 1.0, "frame {k}: {row:?}");
+        for rate in [
+            "insert_collision_rate",
+            "lookup_collision_rate",
+            "hit_collision_rate",
+            "miss_collision_rate",
+            "empty_stencil_share",
+        ] {
+            assert!((0.0..=1.0).contains(&column(rate)), "frame {k}: {rate}");
+        }
+
+        let frame = read_vtu(&dir.path().join(frame_file_name("dam_break", k as u32))).unwrap();
+        for (field, name) in FIELDS {
+            let value = frame
+                .field_data
+                .iter()
+                .find(|(n, _)| n == field)
+                .unwrap_or_else(|| panic!("frame {k}: {field} missing"))
+                .1;
+            assert!(
+                (value - column(name)).abs() <= 1e-6 * column(name).abs().max(1.0),
+                "frame {k}: {field} = {value}, the row's {name} {}",
+                column(name)
+            );
+        }
     }
-    let frame = read_vtu(&dir.path().join(frame_file_name("dam_break", 2))).unwrap();
-    let names: Vec<&str> = frame.field_data.iter().map(|(n, _)| n.as_str()).collect();
-    for name in [
-        "hash_load",
-        "hash_miss_probes_mean",
-        "hash_collision_rate",
-        "hash_longest_cluster",
-    ] {
-        assert!(names.contains(&name), "{name} missing from {names:?}");
-    }
-    let load = frame
-        .field_data
-        .iter()
-        .find(|(n, _)| n == "hash_load")
-        .unwrap()
-        .1;
-    assert!(load > 0.0 && load <= 0.4);
+    assert_ne!(
+        rows[0][2..],
+        rows[frames - 1][2..],
+        "the cells never changed"
+    );
 }
 
 #[test]
