@@ -109,7 +109,10 @@ pub fn run(
         error,
     })?;
     prepare_folder(out, &scene.name, settings.force)?;
-    let sim = Simulation::new(scene);
+    let mut sim = Simulation::new(scene);
+    if settings.options.hash_stats {
+        sim.count_lookups(true);
+    }
     let mut series = Series::new(out, &format!("{}.pvd", scene.name));
     write_solids(scene, out, &mut series)?;
     let output = Output {

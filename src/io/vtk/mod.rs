@@ -337,22 +337,7 @@ pub fn write_surface_vtu(path: &Path, surface: &Surface, compression: Compressio
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Deterministic pseudo-random numbers, so that every bit pattern gets exercised.
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn next(&mut self) -> u64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            self.0 >> 11
-        }
-        fn unit(&mut self) -> f64 {
-            self.next() as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::random::SplitMix64;
 
     struct Arrays {
         positions: Vec<DVec3>,
@@ -363,18 +348,18 @@ mod tests {
     }
 
     fn arrays(n: usize) -> Arrays {
-        let mut rng = Lcg(42);
-        let mut coordinate = || 10_000.0 * rng.unit() - 5_000.0;
+        let mut rng = SplitMix64::new(42);
+        let mut coordinate = || 10_000.0 * rng.next_f64() - 5_000.0;
         let positions: Vec<DVec3> = (0..n)
             .map(|_| DVec3::new(coordinate(), coordinate(), coordinate()))
             .collect();
-        let mut rng = Lcg(7);
+        let mut rng = SplitMix64::new(7);
         let velocities = (0..n)
             .map(|_| {
                 Vec3::new(
-                    rng.unit() as f32 - 0.5,
-                    -(rng.unit() as f32),
-                    3.0 * rng.unit() as f32,
+                    rng.next_f64() as f32 - 0.5,
+                    -(rng.next_f64() as f32),
+                    3.0 * rng.next_f64() as f32,
                 )
             })
             .collect();
