@@ -1,5 +1,6 @@
 //! Consumes the parsed command line and produces the command's effect and
-//! its terminal output: progress bar, summary line, scene list.
+//! its terminal output: progress bar, summary line, surface figures, scene
+//! list.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -9,6 +10,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::scene::{self, Scene};
+use crate::surface::{self, folder};
 use crate::{bench, run};
 
 /// sparsph: SPH fluids for sparse scenes, with a spatial hash of occupied
@@ -31,6 +33,14 @@ pub enum Command {
         sparsph run --set h=0.025 --frames 40 --threads 2\n  \
         sparsph run --resume out/dam_break                   # continue after a crash or a kill")]
     Run(RunArgs),
+    /// Reconstruct the fluid's free surface of a run's frames
+    /// (NAME_surface_FFFF.vtu, with the fluid's velocity at every vertex,
+    /// listed in NAME_surface.pvd).
+    #[command(after_help = "Examples:\n  \
+        sparsph surface out/dam_break                    # every frame\n  \
+        sparsph surface out/dam_break --frames 0,10-20\n  \
+        sparsph surface out/dam_break/dam_break.pvd --iso 0.5 --smoothing 10")]
+    Surface(SurfaceArgs),
     /// Time the simulator without writing output.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -137,12 +147,48 @@ pub struct RunArgs {
     /// Write into an output folder that holds files sparsph did not write.
     #[arg(long)]
     pub force: bool,
+    /// Reconstruct the fluid's free surface of each frame as it is written
+    /// (as `sparsph surface` does with its defaults).
+    #[arg(long)]
+    pub surface: bool,
+}
+
+/// Arguments of `sparsph surface`.
+#[derive(Debug, clap::Args)]
+pub struct SurfaceArgs {
+    /// A run's output folder, or its NAME.pvd.
+    pub dir: PathBuf,
+    /// Frames to reconstruct, by number: a list of numbers and ranges such
+    /// as `0,5,10-20` (default: all).
+    #[arg(long, value_name = "LIST")]
+    pub frames: Option<String>,
+    /// Where the surface lies: the fraction of the rest density at which
+    /// the particles' density field is cut (lower puts it farther out).
+    #[arg(long, default_value_t = surface::DEFAULT_ISO)]
+    pub iso: f64,
+    /// Edge of the marching-cubes cells, in particle spacings (smaller is
+    /// finer and slower).
+    #[arg(long, default_value_t = surface::DEFAULT_CUBE_SIZE)]
+    pub cube_size: f64,
+    /// Iterations of Laplacian smoothing of the mesh.
+    #[arg(long, default_value_t = 0)]
+    pub smoothing: u32,
+    /// The run's support radius h (m), for frames that do not record it.
+    #[arg(long, requires = "spacing")]
+    pub h: Option<f64>,
+    /// The run's particle spacing (m), for frames that do not record it.
+    #[arg(long, requires = "h")]
+    pub spacing: Option<f64>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
 }
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Run(run_args) => run_scene(run_args),
+        Command::Surface(surface_args) => surface_run(surface_args),
         Command::Bench(BenchCommand::Step {
             scene,
             set,
@@ -271,6 +317,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
             ("--set", !args.set.is_empty()),
             ("--hash-stats", args.hash_stats),
             ("--checkpoint-every", args.checkpoint_every.is_some()),
+            ("--surface", args.surface),
         ]
         .into_iter()
         .filter_map(|(flag, given)| given.then_some(flag))
@@ -318,6 +365,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
             let settings = run::RunSettings {
                 options: run::RunOptions {
                     hash_stats: args.hash_stats,
+                    surface: args.surface,
                 },
                 checkpoint_every: args
                     .checkpoint_every
@@ -340,9 +388,14 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
             summary.particles
         ),
     };
+    let surfacing = if summary.surfacing.is_zero() {
+        String::new()
+    } else {
+        format!(", {:.2} s surfaces", summary.surfacing.as_secs_f64())
+    };
     println!(
         "{}: {} particles{removed}, {} steps ({} neighbour searches), {} frames in {:.2} s \
-         wall ({:.2} s stepping), {:.3e} particle-steps/s, {} threads -> {}",
+         wall ({:.2} s stepping{surfacing}), {:.3e} particle-steps/s, {} threads -> {}",
         summary
             .pvd
             .file_stem()
@@ -359,6 +412,108 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         summary.pvd.display(),
     );
     Ok(())
+}
+
+fn surface_run(args: SurfaceArgs) -> anyhow::Result<()> {
+    let pool = thread_pool(args.threads)?;
+    let request = folder::Request {
+        frames: args.frames.as_deref().map(frame_list).transpose()?,
+        settings: surface::Settings {
+            iso: args.iso,
+            cube_size: args.cube_size,
+            smoothing: args.smoothing,
+        },
+        geometry: match (args.h, args.spacing) {
+            (Some(h), Some(spacing)) => {
+                for (flag, value) in [("--h", h), ("--spacing", spacing)] {
+                    anyhow::ensure!(
+                        value.is_finite() && value > 0.0,
+                        "`{flag}` must be a length > 0, got {value}"
+                    );
+                }
+                Some(surface::Geometry {
+                    support_radius: h,
+                    spacing,
+                })
+            }
+            _ => None,
+        },
+    };
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = ProgressBar::new_spinner();
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} surface of frame {msg} [{elapsed}]")
+                .expect("a valid template"),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let summary = pool.install(|| {
+        folder::reconstruct_folder(&args.dir, &request, |s| {
+            bar.set_message(format!("{} ({} triangles)", s.frame, s.triangles));
+            bar.tick();
+        })
+    });
+    bar.finish_and_clear();
+    let summary = summary?;
+    print_surfaces(&summary, pool.current_num_threads());
+    Ok(())
+}
+
+/// The summary line of `sparsph surface`.
+fn print_surfaces(summary: &folder::FolderSummary, threads: usize) {
+    let n = summary.surfaces.len();
+    let reconstruction: f64 = summary
+        .surfaces
+        .iter()
+        .map(|s| s.reconstruction.as_secs_f64())
+        .sum();
+    let most = summary
+        .surfaces
+        .iter()
+        .max_by_key(|s| s.particles)
+        .map(|s| {
+            format!(
+                "; largest frame {}: {} particles -> {} triangles in {:.3} s",
+                s.frame,
+                s.particles,
+                s.triangles,
+                s.reconstruction.as_secs_f64()
+            )
+        })
+        .unwrap_or_default();
+    println!(
+        "{}: {n} surfaces in {:.2} s wall ({:.3} s per frame reconstructing{most}), {threads} \
+         threads -> {}",
+        summary.name,
+        summary.wall.as_secs_f64(),
+        reconstruction / n.max(1) as f64,
+        summary.pvd.display()
+    );
+}
+
+/// Parses `--frames`: numbers and inclusive ranges `A-B`, comma-separated.
+fn frame_list(text: &str) -> anyhow::Result<Vec<u32>> {
+    let number = |s: &str| {
+        s.trim().parse::<u32>().with_context(|| {
+            format!("`--frames` takes numbers and ranges like `0,5,10-20`, got `{s}` in `{text}`")
+        })
+    };
+    let mut frames = Vec::new();
+    for item in text.split(',') {
+        match item.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (number(a)?, number(b)?);
+                anyhow::ensure!(a <= b, "`--frames`: the range `{item}` runs backwards");
+                frames.extend(a..=b);
+            }
+            None => frames.push(number(item)?),
+        }
+    }
+    frames.sort_unstable();
+    frames.dedup();
+    Ok(frames)
 }
 
 fn list_scenes(given: Option<&Path>) -> anyhow::Result<()> {
@@ -385,4 +540,18 @@ fn list_scenes(given: Option<&Path>) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_lists_take_numbers_and_ranges_in_any_order() {
+        assert_eq!(frame_list("7,0-2, 5,1").unwrap(), [0, 1, 2, 5, 7]);
+        for bad in ["", "a", "3-1", "1-", "-2"] {
+            let err = frame_list(bad).unwrap_err().to_string();
+            assert!(err.contains("--frames"), "{bad:?}: {err}");
+        }
+    }
 }

@@ -48,6 +48,17 @@ pub enum Error {
         message: String,
     },
 
+    /// A run folder's surfaces could not be reconstructed: the folder holds
+    /// no run, a frame lacks the lengths the reconstruction needs, or
+    /// splashsurf refused the particles.
+    #[error("{}: {message}", path.display())]
+    Surface {
+        /// The folder, frame or `.pvd` concerned.
+        path: PathBuf,
+        /// What is wrong, in words.
+        message: String,
+    },
+
     /// The output folder holds files that sparsph did not write.
     #[error(
         "the output folder {} holds files sparsph did not write ({}); choose another `--out` \

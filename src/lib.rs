@@ -8,8 +8,9 @@
 //! [`neighbors`] serves each particle the candidate ranges around it;
 //! [`density`] and [`forces`] gather over them with the [`kernel`]s;
 //! [`integrate`] advances the leapfrog and applies the walls; [`sim`] runs
-//! those stages in order; [`io`] writes VTK frames, and [`run`] drives a
-//! whole run for the [`cli`].
+//! those stages in order; [`io`] writes VTK frames, [`run`] drives a
+//! whole run for the [`cli`], and [`surface`] reconstructs the fluid's free
+//! surface of its frames.
 
 pub mod bench;
 pub mod cli;
@@ -28,6 +29,7 @@ pub mod scene;
 pub mod sim;
 pub mod solids;
 pub mod sources;
+pub mod surface;
 
 pub use error::{Error, Result, SceneError};
 pub use particles::Particles;

@@ -14,6 +14,7 @@ use crate::io::write_atomic;
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
 use crate::solids::Solid;
+use crate::surface::{self, folder::SurfaceSeries};
 
 /// What a finished run did.
 #[derive(Clone, Debug)]
@@ -43,6 +44,8 @@ pub struct RunSummary {
     pub pvd: PathBuf,
     /// Checkpoints passed over when resuming, with the reason.
     pub skipped_checkpoints: Vec<String>,
+    /// Wall time spent reconstructing and writing surfaces (`surface`).
+    pub surfacing: Duration,
 }
 
 impl RunSummary {
@@ -59,6 +62,11 @@ pub struct RunOptions {
     /// [`Stats`] per frame) and the headline figures into each frame's
     /// field data.
     pub hash_stats: bool,
+    /// Reconstruct the fluid's free surface of each frame as it is written
+    /// (`NAME_surface_FFFF.vtu`, listed in `NAME_surface.pvd`), with the
+    /// default [`surface::Settings`].
+    #[serde(default)]
+    pub surface: bool,
 }
 
 /// The file name of the hash statistics of a scene called `name`.
@@ -113,6 +121,9 @@ pub fn run(
     on_frame: impl FnMut(u32, &Simulation),
 ) -> Result<RunSummary> {
     let started = Instant::now();
+    if settings.options.surface {
+        surface::require()?;
+    }
     std::fs::create_dir_all(out).map_err(|error| Error::OutputFolder {
         path: out.to_path_buf(),
         error,
@@ -127,6 +138,10 @@ pub fn run(
             .options
             .hash_stats
             .then(|| format!("frame,time,{}\n", Stats::CSV_HEADER)),
+        surfaces: settings
+            .options
+            .surface
+            .then(|| SurfaceSeries::new(out, &scene.name)),
     };
     drive(
         scene,
@@ -192,6 +207,9 @@ pub fn resume(
         checkpoint_every: header.checkpoint_every,
         force: true,
     };
+    if settings.options.surface {
+        surface::require()?;
+    }
     let mut sim = Simulation::restore(scene, c.state);
     if settings.options.hash_stats {
         sim.count_lookups(true);
@@ -210,7 +228,15 @@ pub fn resume(
         None
     };
     remove_temporaries(out)?;
-    let output = Output { series, hash_csv };
+    let surfaces = settings
+        .options
+        .surface
+        .then(|| SurfaceSeries::restore(out, &scene.name, |f, _| f <= frame));
+    let output = Output {
+        series,
+        hash_csv,
+        surfaces,
+    };
     let skipped = skipped.iter().map(|e| e.to_string()).collect();
     drive(
         scene,
@@ -229,6 +255,8 @@ pub fn resume(
 struct Output {
     series: Series,
     hash_csv: Option<String>,
+    /// The surfaces' collection, when they are reconstructed.
+    surfaces: Option<SurfaceSeries>,
 }
 
 /// Writes frames `first..scene.frames` of `sim` (which is at frame
@@ -248,6 +276,7 @@ fn drive(
     let initial_particles = sim.particles().len();
     let searches = sim.searches();
     let mut stepping = Duration::ZERO;
+    let mut surfacing = Duration::ZERO;
     let mut particle_steps = 0u64;
     for frame in first..scene.frames {
         if frame > 0 {
@@ -258,7 +287,13 @@ fn drive(
         }
         sim.check_physical()?;
         let stats = output.hash_csv.as_ref().map(|_| sim.hash_stats());
-        write_frame(&sim, out, scene, frame, stats.as_ref(), &mut output.series)?;
+        let parts = write_frame(&sim, out, scene, frame, stats.as_ref(), &mut output.series)?;
+        if let Some(surfaces) = output.surfaces.as_mut() {
+            let t = Instant::now();
+            let beside = [output.series.statics(), &parts].concat();
+            write_frame_surface(&sim, out, scene, frame, surfaces, beside)?;
+            surfacing += t.elapsed();
+        }
         if let (Some(csv), Some(stats)) = (output.hash_csv.as_mut(), &stats) {
             csv.push_str(&format!("{frame},{:.9},{}\n", sim.time(), stats.csv_row()));
             write_atomic(&out.join(hash_stats_file_name(&scene.name)), |w| {
@@ -283,7 +318,42 @@ fn drive(
         particle_steps,
         pvd: output.series.path(),
         skipped_checkpoints,
+        surfacing,
     })
+}
+
+/// Reconstructs the surface of the current state as that of frame `frame`
+/// and lists it in `surfaces` with `parts` (the solids) beside it.
+fn write_frame_surface(
+    sim: &Simulation,
+    out: &Path,
+    scene: &Scene,
+    frame: u32,
+    surfaces: &mut SurfaceSeries,
+    parts: Vec<String>,
+) -> Result<()> {
+    let place = surface::folder::Place {
+        dir: out,
+        name: &scene.name,
+        frame,
+        time: sim.time(),
+    };
+    let particles = surface::folder::Particles {
+        positions: &sim.particles().position,
+        velocities: &sim.particles().velocity,
+        step: Some(sim.steps() as f64),
+    };
+    let geometry = surface::Geometry {
+        support_radius: scene.support_radius,
+        spacing: scene.spacing,
+    };
+    let written = surface::folder::write_surface(
+        &place,
+        &particles,
+        &geometry,
+        &surface::Settings::default(),
+    )?;
+    surfaces.insert(frame, sim.time(), &written.file, parts)
 }
 
 /// Writes the checkpoint after `frame` and removes all but the newest two.
@@ -423,6 +493,10 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
     rest == ".pvd"
         || rest == "_hash.csv"
         || rest == "_solids.vtu"
+        || rest == "_surface.pvd"
+        || rest
+            .strip_prefix("_surface_")
+            .is_some_and(|r| digits(r, ".vtu"))
         || rest
             .strip_prefix("_solids_")
             .is_some_and(|r| digits(r, ".vtu"))
@@ -433,8 +507,9 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
 }
 
 /// Checks that `out` holds only files a run of `name` writes (unless
-/// `force`), then removes the checkpoints and temporary files of an
-/// earlier run there, so a later `--resume` cannot pick up a stale one.
+/// `force`), then removes the checkpoints, surfaces and temporary files of
+/// an earlier run there, so a later `--resume` cannot pick up a stale
+/// checkpoint and no collection lists another run's surfaces.
 fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
     let mut foreign = Vec::new();
     for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
@@ -455,7 +530,27 @@ fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
     for (_, old) in checkpoint::list(out, name)? {
         std::fs::remove_file(&old).map_err(|e| Error::io(&old, e))?;
     }
+    remove_surfaces(out, name)?;
     remove_temporaries(out)
+}
+
+/// Removes the surfaces (`NAME_surface.pvd`, `NAME_surface_FFFF.vtu`) of
+/// an earlier run of `name` in `out`.
+fn remove_surfaces(out: &Path, name: &str) -> Result<()> {
+    let series = surface::folder::surface_series_name(name);
+    let prefix = format!("{name}_surface_");
+    for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
+        let entry = entry.map_err(|e| Error::io(out, e))?;
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let frame = file
+            .strip_prefix(&prefix)
+            .and_then(|r| r.strip_suffix(".vtu"))
+            .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()));
+        if (frame || file == series) && entry.path().is_file() {
+            std::fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
+        }
+    }
+    Ok(())
 }
 
 /// Removes the temporary files (`.NAME.tmp`) that an interrupted write
@@ -502,7 +597,8 @@ pub fn advance_to_frame(sim: &mut Simulation, scene: &Scene, frame: u32) -> u64 
     particle_steps
 }
 
-/// Writes the current state as frame `frame` and lists it in `series`.
+/// Writes the current state as frame `frame` and lists it in `series`;
+/// returns the frame's own further parts (its moving solids).
 fn write_frame(
     sim: &Simulation,
     out: &Path,
@@ -510,7 +606,7 @@ fn write_frame(
     frame: u32,
     stats: Option<&Stats>,
     series: &mut Series,
-) -> Result<()> {
+) -> Result<Vec<String>> {
     let name = scene.name.as_str();
     let parts = write_moving_solids(scene, out, frame, sim.time())?;
     let p = sim.particles();
@@ -521,6 +617,8 @@ fn write_frame(
         ("removed_particles", sim.removed() as f64),
         ("emitted_particles", sim.emitted() as f64),
         ("particle_mass", sim.mass() as f64),
+        (surface::folder::SUPPORT_RADIUS_FIELD, scene.support_radius),
+        (surface::folder::SPACING_FIELD, scene.spacing),
     ];
     if let Some(s) = stats {
         let lookups = s.lookups.clone().unwrap_or_default();
@@ -546,5 +644,25 @@ fn write_frame(
             field_data: &fields,
         },
     )?;
-    series.push_with(sim.time(), &file, parts)
+    series.push_with(sim.time(), &file, parts.clone())?;
+    Ok(parts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn surfaces_count_as_files_sparsph_writes() {
+        for file in [
+            "run_surface.pvd",
+            "run_surface_0012.vtu",
+            ".run_surface_0003.vtu.tmp",
+        ] {
+            assert!(written_by_sparsph(file, "run"), "{file}");
+        }
+        for file in ["run_surface_.vtu", "run_surface_x.vtu", "other_surface.pvd"] {
+            assert!(!written_by_sparsph(file, "run"), "{file}");
+        }
+    }
 }

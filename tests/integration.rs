@@ -12,6 +12,8 @@ mod integration {
     mod solids;
     mod sources;
     mod sparse;
+    #[cfg(feature = "surface")]
+    mod surface;
     mod survive;
     mod validation;
 }

@@ -108,6 +108,13 @@ impl Series {
         written
     }
 
+    /// Rewrites the `.pvd` atomically from the entries and parts held (after
+    /// [`Series::with_entries`] and [`Series::set_parts`]). A failed write
+    /// is an [`Error::Io`].
+    pub fn write(&self) -> Result<()> {
+        write_atomic(&self.path(), |out| out.write_all(self.to_xml().as_bytes()))
+    }
+
     /// The frames listed so far: (time in s, file name relative to the folder), in push order.
     pub fn entries(&self) -> &[(f64, String)] {
         &self.entries

@@ -1,4 +1,5 @@
-//! Consumes one [`Frame`] of particle arrays borrowed from the simulation and produces a VTK XML
+//! Consumes one [`Frame`] of particle arrays borrowed from the simulation, or a triangle surface
+//! (solids, the fluid's reconstructed surface), and produces a VTK XML
 //! UnstructuredGrid file (`.vtu`, inline base64 binary); reads such a file back into [`FrameData`].
 //!
 //! Layout of a written file: Float64 points, one `VTK_VERTEX` cell per particle, point arrays
@@ -118,7 +119,13 @@ fn check_frame(frame: &Frame) -> std::result::Result<(), String> {
             u32::MAX
         ));
     }
-    for (i, (name, _)) in frame.field_data.iter().enumerate() {
+    check_field_names(frame.field_data)
+}
+
+/// Checks that the FieldData names are unique, non-empty, free of control
+/// characters and not `TIME`.
+fn check_field_names(fields: &[(&str, f64)]) -> std::result::Result<(), String> {
+    for (i, (name, _)) in fields.iter().enumerate() {
         if name.is_empty() || name.chars().any(char::is_control) {
             return Err(format!(
                 "field data name {name:?} must be non-empty and free of control characters"
@@ -129,7 +136,7 @@ fn check_frame(frame: &Frame) -> std::result::Result<(), String> {
                 "field data name `{TIME}` is reserved for the frame's time"
             ));
         }
-        if frame.field_data[..i].iter().any(|(other, _)| other == name) {
+        if fields[..i].iter().any(|(other, _)| other == name) {
             return Err(format!("field data name `{name}` appears twice"));
         }
     }
@@ -143,19 +150,12 @@ fn encode_frame(out: &mut dyn Write, frame: &Frame) -> std::io::Result<()> {
         out,
         "<?xml version=\"1.0\"?>\n\
          <VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
-         header_type=\"UInt64\">\n  <UnstructuredGrid>\n    <FieldData>\n"
+         header_type=\"UInt64\">\n  <UnstructuredGrid>\n"
     )?;
-    let fields = std::iter::once((TIME, frame.time)).chain(frame.field_data.iter().copied());
-    for (name, value) in fields {
-        let open = format!(
-            "      <DataArray type=\"Float64\" Name=\"{}\" NumberOfTuples=\"1\" format=\"binary\">",
-            escape_attribute(name)
-        );
-        data_array(out, &open, 8, |b| b.push(&value.to_le_bytes()))?;
-    }
+    field_data(out, frame.time, frame.field_data)?;
     write!(
         out,
-        "    </FieldData>\n    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n      \
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n      \
          <PointData Scalars=\"density\" Vectors=\"velocity\">\n"
     )?;
     let indent = "        ";
@@ -244,6 +244,20 @@ fn encode_frame(out: &mut dyn Write, frame: &Frame) -> std::io::Result<()> {
     )
 }
 
+/// Writes the `<FieldData>` element: `TIME` first, then `fields` in order
+/// (names checked by [`check_field_names`]).
+fn field_data(out: &mut dyn Write, time: f64, fields: &[(&str, f64)]) -> std::io::Result<()> {
+    writeln!(out, "    <FieldData>")?;
+    for (name, value) in std::iter::once((TIME, time)).chain(fields.iter().copied()) {
+        let open = format!(
+            "      <DataArray type=\"Float64\" Name=\"{}\" NumberOfTuples=\"1\" format=\"binary\">",
+            escape_attribute(name)
+        );
+        data_array(out, &open, 8, |b| b.push(&value.to_le_bytes()))?;
+    }
+    writeln!(out, "    </FieldData>")
+}
+
 /// Writes the `<Points>` element of `positions` (Float64 x 3) and opens
 /// `<Cells>`.
 fn points(out: &mut dyn Write, positions: &[DVec3]) -> std::io::Result<()> {
@@ -319,13 +333,20 @@ fn encode_surface(out: &mut dyn Write, surface: &Surface) -> std::io::Result<()>
     )?;
     writeln!(out, "      </CellData>")?;
     points(out, surface.vertices)?;
+    triangle_cells(out, surface.triangles)
+}
+
+/// Writes the connectivity, offsets and types of `triangles` and closes the
+/// file (after [`points`] opened `<Cells>`).
+fn triangle_cells(out: &mut dyn Write, triangles: &[[u32; 3]]) -> std::io::Result<()> {
+    let t = triangles.len();
+    let indent = "        ";
     data_array(
         out,
         &format!("{indent}<DataArray type=\"UInt32\" Name=\"connectivity\" format=\"binary\">"),
         12 * t,
         |b| {
-            surface
-                .triangles
+            triangles
                 .iter()
                 .flatten()
                 .try_for_each(|v| b.push(&v.to_le_bytes()))
@@ -347,6 +368,77 @@ fn encode_surface(out: &mut dyn Write, surface: &Surface) -> std::io::Result<()>
         out,
         "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n"
     )
+}
+
+/// A fluid's free surface at one frame: triangles with the fluid's velocity
+/// at every vertex.
+#[derive(Debug, Clone, Copy)]
+pub struct FluidSurface<'a> {
+    /// Simulated time (s), written as the FieldData array `TIME`.
+    pub time: f64,
+    /// Vertex positions (m).
+    pub vertices: &'a [DVec3],
+    /// Triangles as indices into `vertices`, counter-clockwise seen from
+    /// outside the fluid.
+    pub triangles: &'a [[u32; 3]],
+    /// The fluid's velocity at each vertex (m/s), one per vertex.
+    pub velocities: &'a [Vec3],
+    /// Extra FieldData scalars after `TIME`, under the rules of
+    /// [`Frame::field_data`].
+    pub field_data: &'a [(&'a str, f64)],
+}
+
+/// Writes `surface` to `path` as a binary `.vtu` of triangles with the point
+/// array `velocity` (Float32 x 3) and FieldData `TIME` first, atomically.
+/// Fails with [`Error::Vtk`] when the arrays do not fit together (an index
+/// out of range, a velocity count other than the vertex count, a count
+/// beyond `u32`) or a field-data name is unusable.
+pub fn write_fluid_surface_vtu(path: &Path, surface: &FluidSurface) -> Result<()> {
+    let (n, t) = (surface.vertices.len(), surface.triangles.len());
+    let bad = surface.triangles.iter().flatten().any(|&v| v as usize >= n);
+    if bad || surface.velocities.len() != n || u32::try_from(3 * t).is_err() {
+        return Err(vtk_error(
+            path,
+            format!(
+                "a surface of {n} vertices, {t} triangles and {} velocities does not fit together",
+                surface.velocities.len()
+            ),
+        ));
+    }
+    check_field_names(surface.field_data).map_err(|message| vtk_error(path, message))?;
+    write_atomic(path, |out| encode_fluid_surface(out, surface))
+}
+
+fn encode_fluid_surface(out: &mut dyn Write, surface: &FluidSurface) -> std::io::Result<()> {
+    let (n, t) = (surface.vertices.len(), surface.triangles.len());
+    write!(
+        out,
+        "<?xml version=\"1.0\"?>\n\
+         <VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
+         header_type=\"UInt64\">\n  <UnstructuredGrid>\n"
+    )?;
+    field_data(out, surface.time, surface.field_data)?;
+    write!(
+        out,
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{t}\">\n      \
+         <PointData Vectors=\"velocity\">\n"
+    )?;
+    data_array(
+        out,
+        "        <DataArray type=\"Float32\" Name=\"velocity\" NumberOfComponents=\"3\" \
+         format=\"binary\">",
+        12 * n,
+        |b| {
+            surface
+                .velocities
+                .iter()
+                .flat_map(|v| v.to_array())
+                .try_for_each(|c| b.push(&c.to_le_bytes()))
+        },
+    )?;
+    writeln!(out, "      </PointData>")?;
+    points(out, surface.vertices)?;
+    triangle_cells(out, surface.triangles)
 }
 
 /// Writes `open`, the base64 of the UInt64 byte count followed by `byte_len` bytes pushed by
@@ -961,6 +1053,36 @@ mod tests {
             "got {err:?}"
         );
         assert!(!path.exists());
+    }
+
+    #[test]
+    fn fluid_surface_whose_arrays_do_not_fit_is_a_vtk_error_and_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("surface.vtu");
+        let vertices = [DVec3::ZERO, DVec3::X, DVec3::Y];
+        let surface = |triangles: &'static [[u32; 3]], velocities: &'static [Vec3]| FluidSurface {
+            time: 0.0,
+            vertices: &vertices,
+            triangles,
+            velocities,
+            field_data: &[],
+        };
+        for (triangles, velocities) in [
+            (&[[0, 1, 3]][..], &[Vec3::ZERO; 3][..]),
+            (&[[0, 1, 2]][..], &[Vec3::ZERO; 2][..]),
+        ] {
+            let err = write_fluid_surface_vtu(&path, &surface(triangles, velocities)).unwrap_err();
+            assert!(
+                matches!(&err, Error::Vtk { path: p, message } if *p == path
+                    && message.contains("3 vertices")),
+                "got {err:?}"
+            );
+            assert!(!path.exists());
+        }
+        write_fluid_surface_vtu(&path, &surface(&[[0, 1, 2]], &[Vec3::X; 3])).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("NumberOfPoints=\"3\" NumberOfCells=\"1\""));
+        assert!(text.contains("Name=\"TIME\"") && text.contains("Name=\"velocity\""));
     }
 
     #[test]

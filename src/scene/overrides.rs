@@ -37,14 +37,14 @@ impl Source {
 
     /// An error at `span` of the virtual text.
     pub fn error(&self, span: Range<usize>, message: String) -> SceneError {
-        if span.start >= self.file_len {
-            if let Some((_, arg)) = self.overrides.iter().find(|(r, _)| r.contains(&span.start)) {
-                return SceneError {
-                    origin: format!("{} (--set {arg})", self.origin),
-                    location: None,
-                    message,
-                };
-            }
+        if span.start >= self.file_len
+            && let Some((_, arg)) = self.overrides.iter().find(|(r, _)| r.contains(&span.start))
+        {
+            return SceneError {
+                origin: format!("{} (--set {arg})", self.origin),
+                location: None,
+                message,
+            };
         }
         SceneError {
             origin: self.origin.clone(),

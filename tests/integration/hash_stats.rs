@@ -19,7 +19,10 @@ fn hash_stats_run_writes_one_csv_row_per_frame_and_the_figures_into_each_frame()
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let settings = RunSettings {
-        options: RunOptions { hash_stats: true },
+        options: RunOptions {
+            hash_stats: true,
+            ..RunOptions::default()
+        },
         ..RunSettings::default()
     };
     run(&scene, dir.path(), &settings, |_, _| {}).unwrap();
