@@ -48,6 +48,17 @@ pub enum Error {
         message: String,
     },
 
+    /// A run folder's surfaces could not be reconstructed: the folder holds
+    /// no run, a frame lacks the lengths the reconstruction needs, or
+    /// splashsurf refused the particles.
+    #[error("{}: {message}", path.display())]
+    Surface {
+        /// The folder, frame or `.pvd` concerned.
+        path: PathBuf,
+        /// What is wrong, in words.
+        message: String,
+    },
+
     /// The output folder holds files that sparsph did not write.
     #[error(
         "the output folder {} holds files sparsph did not write ({}); choose another `--out` \
@@ -104,6 +115,11 @@ pub enum Error {
         /// What to change.
         hint: &'static str,
     },
+
+    /// A request the library cannot honour as asked: settings out of range, or a capability
+    /// this build leaves out.
+    #[error("{0}")]
+    Usage(String),
 }
 
 /// A scene that breaks a rule, with where it was read from.

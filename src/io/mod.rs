@@ -21,6 +21,11 @@ pub struct OutputOptions {
     /// [`Stats`](crate::hash::stats::Stats) per frame) and the headline figures into each frame's
     /// field data.
     pub hash_stats: bool,
+    /// Reconstruct the fluid's free surface of each frame as it is written
+    /// (`NAME_surface_FFFF.vtu`, listed in `NAME_surface.pvd`), with the
+    /// default `surface::Settings`.
+    #[serde(default)]
+    pub surface: bool,
 }
 
 /// Size of the write buffer in front of the temporary file: frames are tens of MB.

@@ -9,9 +9,7 @@ use std::path::Path;
 use sparsph::hash::stats::Stats;
 use sparsph::io::OutputOptions;
 use sparsph::io::vtk::read_vtu;
-use sparsph::run::{
-    RunSettings, advance_to_frame, frame_file_name, hash_stats_file_name, run,
-};
+use sparsph::run::{RunSettings, advance_to_frame, frame_file_name, hash_stats_file_name, run};
 use sparsph::{Scene, Simulation};
 
 /// The frame-data names of the headline figures and the CSV columns they
@@ -43,7 +41,10 @@ fn hash_stats_run_writes_every_frames_own_statistics_into_its_row_and_its_field_
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let settings = RunSettings {
-        options: OutputOptions { hash_stats: true },
+        options: OutputOptions {
+            hash_stats: true,
+            ..OutputOptions::default()
+        },
         ..RunSettings::default()
     };
     run(&scene, dir.path(), &settings, |_, _| {}).unwrap();

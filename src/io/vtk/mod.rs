@@ -135,7 +135,13 @@ fn check_frame(frame: &Frame) -> std::result::Result<(), String> {
             u32::MAX
         ));
     }
-    for (i, (name, _)) in frame.field_data.iter().enumerate() {
+    check_field_names(frame.field_data)
+}
+
+/// Checks that the FieldData names are unique, non-empty, free of control characters and not
+/// `TIME`.
+fn check_field_names(fields: &[(&str, f64)]) -> std::result::Result<(), String> {
+    for (i, (name, _)) in fields.iter().enumerate() {
         if name.is_empty() || name.chars().any(char::is_control) {
             return Err(format!(
                 "field data name {name:?} must be non-empty and free of control characters"
@@ -146,24 +152,29 @@ fn check_frame(frame: &Frame) -> std::result::Result<(), String> {
                 "field data name `{TIME}` is reserved for the frame's time"
             ));
         }
-        if frame.field_data[..i].iter().any(|(other, _)| other == name) {
+        if fields[..i].iter().any(|(other, _)| other == name) {
             return Err(format!("field data name `{name}` appears twice"));
         }
     }
     Ok(())
 }
 
+/// Adds the `<FieldData>` element: `TIME` first, then `fields` in order.
+fn field_data(doc: &mut Document, time: f64, fields: &[(&str, f64)]) {
+    doc.text("    <FieldData>\n");
+    for (name, value) in std::iter::once((TIME, time)).chain(fields.iter().copied()) {
+        doc.array("      ", name, Values::Scalar(value), true);
+    }
+    doc.text("    </FieldData>\n");
+}
+
 /// The file of `frame`, which has passed [`check_frame`].
 fn frame_document<'a>(frame: &Frame<'a>, output: &Output) -> Document<'a> {
     let n = frame.positions.len();
     let mut doc = Document::new(output.compression);
-    doc.text("    <FieldData>\n");
-    let fields = std::iter::once((TIME, frame.time)).chain(frame.field_data.iter().copied());
-    for (name, value) in fields {
-        doc.array("      ", name, Values::Scalar(value), true);
-    }
+    field_data(&mut doc, frame.time, frame.field_data);
     doc.text(&format!(
-        "    </FieldData>\n    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n"
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n"
     ));
     let scalars = [PointArray::Density, PointArray::Pressure]
         .into_iter()
@@ -322,6 +333,66 @@ pub fn write_surface_vtu(path: &Path, surface: &Surface, compression: Compressio
     ));
     doc.array("        ", "solid", Values::U32(surface.solid), false);
     doc.text("      </CellData>\n      <Points>\n");
+    doc.array("        ", "Points", Values::F64x3(surface.vertices), false);
+    doc.text("      </Points>\n      <Cells>\n");
+    doc.array(
+        "        ",
+        "connectivity",
+        Values::Triangles(surface.triangles),
+        false,
+    );
+    cell_offsets_and_types(&mut doc, t, 3, VTK_TRIANGLE);
+    write_atomic(path, |out| doc.finish(out))
+}
+
+/// A fluid's free surface at one frame: triangles with the fluid's velocity at every vertex.
+#[derive(Debug, Clone, Copy)]
+pub struct FluidSurface<'a> {
+    /// Simulated time (s), written as the FieldData array `TIME`.
+    pub time: f64,
+    /// Vertex positions (m).
+    pub vertices: &'a [DVec3],
+    /// Triangles as indices into `vertices`, counter-clockwise seen from outside the fluid.
+    pub triangles: &'a [[u32; 3]],
+    /// The fluid's velocity at each vertex (m/s), one per vertex.
+    pub velocities: &'a [Vec3],
+    /// Extra FieldData scalars after `TIME`, under the rules of [`Frame::field_data`].
+    pub field_data: &'a [(&'a str, f64)],
+}
+
+/// Writes `surface` to `path` as a `.vtu` of triangles with the point array `velocity`
+/// (Float32 x 3) and FieldData `TIME` first, compressed with `compression`, atomically. Fails
+/// with [`Error::Vtk`] when the arrays do not fit together (an index out of range, a velocity
+/// count other than the vertex count, a count beyond `u32`) or a field-data name is unusable.
+pub fn write_fluid_surface_vtu(
+    path: &Path,
+    surface: &FluidSurface,
+    compression: Compression,
+) -> Result<()> {
+    let (n, t) = (surface.vertices.len(), surface.triangles.len());
+    let bad = surface.triangles.iter().flatten().any(|&v| v as usize >= n);
+    if bad || surface.velocities.len() != n || u32::try_from(3 * t).is_err() {
+        return Err(vtk_error(
+            path,
+            format!(
+                "a surface of {n} vertices, {t} triangles and {} velocities does not fit together",
+                surface.velocities.len()
+            ),
+        ));
+    }
+    check_field_names(surface.field_data).map_err(|message| vtk_error(path, message))?;
+    let mut doc = Document::new(compression);
+    field_data(&mut doc, surface.time, surface.field_data);
+    doc.text(&format!(
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{t}\">\n      <PointData Vectors=\"velocity\">\n"
+    ));
+    doc.array(
+        "        ",
+        "velocity",
+        Values::F32x3(surface.velocities),
+        false,
+    );
+    doc.text("      </PointData>\n      <Points>\n");
     doc.array("        ", "Points", Values::F64x3(surface.vertices), false);
     doc.text("      </Points>\n      <Cells>\n");
     doc.array(
@@ -637,5 +708,42 @@ mod tests {
             matches!(&err, Error::Vtk { message, .. } if message.contains("TIME")),
             "got {err:?}"
         );
+    }
+
+    #[test]
+    fn fluid_surface_whose_arrays_do_not_fit_is_a_vtk_error_and_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("surface.vtu");
+        let vertices = [DVec3::ZERO, DVec3::X, DVec3::Y];
+        let surface = |triangles: &'static [[u32; 3]], velocities: &'static [Vec3]| FluidSurface {
+            time: 0.0,
+            vertices: &vertices,
+            triangles,
+            velocities,
+            field_data: &[],
+        };
+        for (triangles, velocities) in [
+            (&[[0, 1, 3]][..], &[Vec3::ZERO; 3][..]),
+            (&[[0, 1, 2]][..], &[Vec3::ZERO; 2][..]),
+        ] {
+            let err =
+                write_fluid_surface_vtu(&path, &surface(triangles, velocities), Compression::Zlib)
+                    .unwrap_err();
+            assert!(
+                matches!(&err, Error::Vtk { path: p, message } if *p == path
+                    && message.contains("3 vertices")),
+                "got {err:?}"
+            );
+            assert!(!path.exists());
+        }
+        write_fluid_surface_vtu(
+            &path,
+            &surface(&[[0, 1, 2]], &[Vec3::X; 3]),
+            Compression::Zlib,
+        )
+        .unwrap();
+        let text = head(&path);
+        assert!(text.contains("NumberOfPoints=\"3\" NumberOfCells=\"1\""));
+        assert!(text.contains("Name=\"TIME\"") && text.contains("Name=\"velocity\""));
     }
 }
