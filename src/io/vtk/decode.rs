@@ -282,7 +282,7 @@ fn widen(scalar: &str, bytes: &[u8]) -> Result<Vec<f64>, String> {
     macro_rules! each {
         ($t:ty) => {{
             let size = std::mem::size_of::<$t>();
-            if bytes.len() % size != 0 {
+            if !bytes.len().is_multiple_of(size) {
                 return Err(format!(
                     "{} bytes do not hold whole {scalar} values",
                     bytes.len()

@@ -102,7 +102,8 @@ impl Values<'_> {
         let size = self.scalar_bytes();
         let tuple = size * self.components();
         debug_assert!(
-            bytes.start % tuple == 0 && (bytes.end % tuple == 0 || bytes.end == self.byte_len())
+            bytes.start.is_multiple_of(tuple)
+                && (bytes.end.is_multiple_of(tuple) || bytes.end == self.byte_len())
         );
         let tuples = bytes.start / tuple..bytes.end.div_ceil(tuple);
         let scalars = bytes.start / size..bytes.end / size;
