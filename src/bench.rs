@@ -12,6 +12,7 @@ use glam::DVec3;
 use crate::error::{Error, Result};
 use crate::hash::table::TableConfig;
 use crate::hash::{CellGeometry, CellSize, SpatialHash};
+use crate::io::checkpoint;
 use crate::io::vtk::{Frame, FrameData, read_vtu, write_vtu};
 use crate::neighbors::NeighborLists;
 use crate::particles::Particles;
@@ -26,6 +27,8 @@ pub struct StepReport {
     pub scene: String,
     /// Particles at the start of the timed steps.
     pub particles: usize,
+    /// Simulated time at the start of the timed steps (s): which state of the flow was timed.
+    pub start_time: f64,
     /// Worker threads.
     pub threads: usize,
     /// Timed steps.
@@ -88,13 +91,47 @@ pub fn peak_rss_bytes() -> Option<u64> {
 /// single steps; with `count_lookups`, stage 3 counts its table lookups
 /// (`sparsph run --hash-stats`), to measure what the counting costs.
 pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bool) -> StepReport {
-    let mut sim = Simulation::new(scene);
+    bench_simulation(scene, Simulation::new(scene), warmup, steps, count_lookups)
+}
+
+/// The scene and the simulation restored from the newest valid checkpoint in `dir` (a run's
+/// output folder), so that `sparsph bench step --resume DIR` times the state a run reached
+/// (a developed flow) without stepping there again.
+pub fn from_checkpoint(dir: &Path) -> Result<(Scene, Simulation)> {
+    let candidates = checkpoint::list_any(dir)?;
+    let mut first_error = None;
+    for (_, path) in &candidates {
+        match checkpoint::read(path) {
+            Ok(c) => {
+                let sim = Simulation::restore(&c.header.scene, c.state);
+                return Ok((c.header.scene, sim));
+            }
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    Err(first_error.unwrap_or_else(|| Error::Checkpoint {
+        path: dir.to_path_buf(),
+        message: "no checkpoint to start from in this folder (`NAME_checkpoint_FFFF.bin`)".into(),
+    }))
+}
+
+/// Times `sim` (of `scene`, at any state) as [`bench_steps`] does.
+pub fn bench_simulation(
+    scene: &Scene,
+    mut sim: Simulation,
+    warmup: usize,
+    steps: usize,
+    count_lookups: bool,
+) -> StepReport {
     sim.count_lookups(count_lookups);
     for _ in 0..warmup {
         sim.step();
     }
     let particles = sim.particles().len();
     let searches = sim.searches();
+    let start_time = sim.time();
     let (times, stages): (Vec<f64>, Vec<StageTimes>) = (0..steps.max(1))
         .map(|_| {
             let before = sim.stage_times();
@@ -118,6 +155,7 @@ pub fn bench_steps(scene: &Scene, warmup: usize, steps: usize, count_lookups: bo
     StepReport {
         scene: scene.name.clone(),
         particles,
+        start_time,
         threads: rayon::current_num_threads(),
         steps: times.len(),
         step_s,

@@ -62,6 +62,8 @@ pub enum BenchCommand {
     #[command(after_help = "Examples:\n  \
         sparsph bench step                       # the dam break, N = 3380\n  \
         sparsph bench step --set h=0.0125        # N = 213 616\n  \
+        sparsph bench step --set h=0.0125 --warmup 3000 --steps 60   # in the developed flow\n  \
+        sparsph bench step --resume out/dam_break   # from the run's newest checkpoint\n  \
         sparsph bench step scenes/rain.toml --threads 1")]
     Step {
         /// A scene file, or the name of a built-in scene (default: dam_break).
@@ -82,6 +84,11 @@ pub enum BenchCommand {
         /// measure its cost).
         #[arg(long)]
         hash_stats: bool,
+        /// Start from the newest valid checkpoint of the run in DIR (its
+        /// scene and state, e.g. a developed flow) instead of a scene's
+        /// initial state; SCENE and `--set` are then not taken.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "set"])]
+        resume: Option<PathBuf>,
     },
     /// Time the neighbour search alone on generated points: the first
     /// build, then search steps (sort, table, full CSR lists) after small
@@ -224,15 +231,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             steps,
             threads,
             hash_stats,
+            resume,
         }) => {
-            let scene = load_scene(scene.as_deref(), &set)?;
-            let report = thread_pool(threads)?
-                .install(|| bench::bench_steps(&scene, warmup, steps, hash_stats));
+            let pool = thread_pool(threads)?;
+            let report = match resume {
+                Some(dir) => {
+                    let (scene, sim) = pool.install(|| bench::from_checkpoint(&dir))?;
+                    pool.install(|| bench::bench_simulation(&scene, sim, warmup, steps, hash_stats))
+                }
+                None => {
+                    let scene = load_scene(scene.as_deref(), &set)?;
+                    pool.install(|| bench::bench_steps(&scene, warmup, steps, hash_stats))
+                }
+            };
             println!(
-                "{}: {} particles, {} threads: {:.3} ms per step (median of {}; mean {:.3}), \
-                 {:.3e} particle-steps/s, {:.0} B/particle allocated{}",
+                "{}: {} particles from t = {:.4} s, {} threads: {:.3} ms per step (median of {}; \
+                 mean {:.3}), {:.3e} particle-steps/s, {:.0} B/particle allocated{}",
                 report.scene,
                 report.particles,
+                report.start_time,
                 report.threads,
                 report.step_s * 1e3,
                 report.steps,

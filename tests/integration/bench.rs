@@ -70,3 +70,50 @@ fn bench_neighbors_prints_a_json_summary_last() {
     assert_eq!(json["points"], 6400);
     assert_eq!(json["steps"], 5);
 }
+
+/// `bench step --resume DIR` times the state of a run's newest checkpoint
+/// (a flow under way), not the scene's initial state, and says so.
+#[test]
+fn bench_step_from_a_checkpoint_times_the_state_the_run_reached() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let sparsph = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_sparsph"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let run = sparsph(&["run", "--frames", "3", "--out", out.to_str().unwrap()]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let bench = sparsph(&[
+        "bench",
+        "step",
+        "--resume",
+        out.to_str().unwrap(),
+        "--warmup",
+        "0",
+        "--steps",
+        "3",
+    ]);
+    assert!(
+        bench.status.success(),
+        "{}",
+        String::from_utf8_lossy(&bench.stderr)
+    );
+    let stdout = String::from_utf8(bench.stdout).unwrap();
+    let json: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    // The last frame of 3 (100 steps each, dt = 1e-4 s) has a checkpoint.
+    let t = json["start_time"].as_f64().unwrap();
+    assert!((t - 0.0201).abs() < 1e-9, "started at t = {t} s");
+    assert_eq!(json["particles"], 3380);
+    let both = sparsph(&["bench", "step", "drop", "--resume", out.to_str().unwrap()]);
+    assert_eq!(
+        both.status.code(),
+        Some(2),
+        "a scene and a checkpoint at once"
+    );
+}
