@@ -230,27 +230,47 @@ fn word(bytes: &[u8], i: usize, wide: bool) -> Result<usize, String> {
 
 fn uncompressed(at: &[u8], wide: bool) -> Result<Vec<u8>, String> {
     let len = word(at, 0, wide)?;
-    let start = if wide { 8 } else { 4 };
-    at.get(start..start + len)
+    let start: usize = if wide { 8 } else { 4 };
+    start
+        .checked_add(len)
+        .and_then(|end| at.get(start..end))
         .map(<[u8]>::to_vec)
         .ok_or_else(|| format!("the file ends inside the array's {len} bytes"))
+}
+
+/// The most bytes a compressed block of `packed` bytes can expand to: zlib's deflate
+/// expands at most 1032-fold, LZ4 at most 255-fold; a header that claims more is damaged
+/// (and is refused before anything that large is allocated).
+fn largest_expansion(packed: usize) -> usize {
+    packed.saturating_mul(1032).saturating_add(64)
 }
 
 fn decompress(at: &[u8], wide: bool, compressor: Compressor) -> Result<Vec<u8>, String> {
     let (blocks, block, last) = (word(at, 0, wide)?, word(at, 1, wide)?, word(at, 2, wide)?);
     let size = if wide { 8 } else { 4 };
-    let mut start = size * (3 + blocks);
+    let mut start = blocks
+        .checked_add(3)
+        .and_then(|words| words.checked_mul(size))
+        .filter(|&header| header <= at.len())
+        .ok_or("the file ends inside an array header")?;
     let mut out = Vec::new();
     for b in 0..blocks {
         let packed = word(at, 3 + b, wide)?;
-        let input = at
-            .get(start..start + packed)
+        let input = start
+            .checked_add(packed)
+            .and_then(|end| at.get(start..end))
             .ok_or("the file ends inside a compressed block")?;
         let expected = if b + 1 == blocks && last > 0 {
             last
         } else {
             block
         };
+        if expected > largest_expansion(packed) {
+            return Err(format!(
+                "block {b} of {packed} bytes claims to hold {expected}, more than any \
+                 compressor makes of it"
+            ));
+        }
         let before = out.len();
         match compressor {
             Compressor::Zlib => {
@@ -311,4 +331,10 @@ fn widen(scalar: &str, bytes: &[u8]) -> Result<Vec<f64>, String> {
 
 fn find(haystack: &[u8], needle: &[u8]) -> Option<usize> {
     haystack.windows(needle.len()).position(|w| w == needle)
+}
+
+/// [`decompress`] of zlib data with UInt64 headers, for the tests of the parent module.
+#[cfg(test)]
+pub(super) fn decompress_for_test(at: &[u8]) -> Result<Vec<u8>, String> {
+    decompress(at, true, Compressor::Zlib)
 }

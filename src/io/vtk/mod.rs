@@ -746,4 +746,41 @@ mod tests {
         assert!(text.contains("NumberOfPoints=\"3\" NumberOfCells=\"1\""));
         assert!(text.contains("Name=\"TIME\"") && text.contains("Name=\"velocity\""));
     }
+
+    #[test]
+    fn damaged_files_are_vtk_errors_never_panics() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = arrays(300);
+        let mut rng = SplitMix64::new(11);
+        for compression in ENCODINGS {
+            let path = dir.path().join(format!("{compression:?}.vtu"));
+            write_vtu(&path, &frame(&a, FIELDS), &compressed(compression)).unwrap();
+            let good = std::fs::read(&path).unwrap();
+            for _ in 0..300 {
+                let mut bytes = good.clone();
+                for _ in 0..1 + rng.below(8) {
+                    let at = rng.below(bytes.len() as u64) as usize;
+                    bytes[at] = rng.next_u64() as u8;
+                }
+                if rng.below(4) == 0 {
+                    bytes.truncate(rng.below(bytes.len() as u64) as usize);
+                }
+                std::fs::write(&path, &bytes).unwrap();
+                if let Err(e) = read_vtu(&path) {
+                    assert!(matches!(e, Error::Vtk { .. }), "{compression:?}: {e:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_header_that_claims_a_huge_block_is_refused_before_allocating() {
+        let mut at = Vec::new();
+        for word in [1u64, 1 << 60, 0, 10] {
+            at.extend_from_slice(&word.to_le_bytes());
+        }
+        at.extend_from_slice(&[0; 10]);
+        let err = decode::decompress_for_test(&at).unwrap_err();
+        assert!(err.contains("claims to hold"), "{err}");
+    }
 }
