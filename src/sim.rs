@@ -540,6 +540,9 @@ impl Simulation {
                 if self.skin.saves_nothing(self.lists_stale) {
                     self.skin.active = false;
                     self.hash.set_geometry(self.skin.without);
+                    // Only an active skin reads the positions of the last search: their
+                    // 24 bytes per particle go back until a frame takes the skin up again.
+                    self.skin.searched_at = Vec::new();
                 }
                 self.search();
             } else if let Some(boundary) = self.boundary.as_mut().filter(|b| b.moves()) {

@@ -201,8 +201,9 @@ fn shipped(name: &str, overrides: &[&str]) -> Scene {
     Scene::from_file(&path, &overrides).unwrap()
 }
 
-/// README, "Memory": the rain scene holds 230 bytes per particle for its
-/// whole state, hash and lists (199 with `skin = 0`), in its 1.2 km domain
+/// README, "Headline figures": the rain scene holds 206 bytes per particle for its
+/// whole state, hash and lists (its flow drops the skin, which then gives back the positions
+/// of the last search; 199 with `skin = 0`), in its 1.2 km domain
 /// and in a 10 km one alike; measured as `sparsph bench step` measures
 /// (5 warm-up and 20 timed steps).
 fn rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain() {
@@ -210,7 +211,7 @@ fn rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain() {
         "domain.min=[-5000.0, 0.0, -5000.0]",
         "domain.max=[5000.0, 3.0, 5000.0]",
     ];
-    for (skin, claimed) in [("skin=0.08", 230.0), ("skin=0", 199.0)] {
+    for (skin, claimed) in [("skin=0.08", 206.0), ("skin=0", 199.0)] {
         let near = counted(&format!("rain, {skin}"), &shipped("rain.toml", &[skin]), 25);
         let far = counted(
             &format!("rain in 10 km, {skin}"),
