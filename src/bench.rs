@@ -17,7 +17,7 @@ use crate::io::vtk::{Frame, FrameData, read_vtu, write_vtu};
 use crate::neighbors::NeighborLists;
 use crate::particles::Particles;
 use crate::random::SplitMix64;
-use crate::scene::{Compression, Output, Scene};
+use crate::scene::{Compression, Encoding, Output, Scene};
 use crate::sim::{Simulation, StageTimes};
 
 /// What `sparsph bench step` measured.
@@ -350,6 +350,8 @@ pub fn bench_neighbors(
 pub struct FrameReport {
     /// The compression (`output.compression`).
     pub compression: Compression,
+    /// The appended data's encoding (`output.encoding`).
+    pub encoding: Encoding,
     /// Particles in the frame.
     pub particles: usize,
     /// Median wall time of writing the frame (s), to a file in the output folder.
@@ -360,8 +362,8 @@ pub struct FrameReport {
     pub bytes_per_particle: f64,
 }
 
-/// Writes `frame` with every point array `repeats` times in each compression into `dir` (one
-/// file per compression, replaced each time) and reads it back; reports the medians.
+/// Writes `frame` with every point array `repeats` times in each compression, raw and base64,
+/// into `dir` (one file per compression, replaced each time) and reads it back; reports the medians.
 pub fn bench_frame(frame: &FrameData, dir: &Path, repeats: usize) -> Result<Vec<FrameReport>> {
     let n = frame.positions.len();
     let pressures = if frame.pressures.len() == n {
@@ -379,9 +381,15 @@ pub fn bench_frame(frame: &FrameData, dir: &Path, repeats: usize) -> Result<Vec<
         field_data: &[],
     };
     let mut reports = Vec::new();
-    for compression in [Compression::None, Compression::Zlib, Compression::Lz4] {
+    let formats = [Encoding::Raw, Encoding::Base64]
+        .into_iter()
+        .flat_map(|encoding| {
+            [Compression::None, Compression::Zlib, Compression::Lz4].map(|c| (c, encoding))
+        });
+    for (compression, encoding) in formats {
         let output = Output {
             compression,
+            encoding,
             ..Output::default()
         };
         let path = dir.join(format!("bench_frame_{}.vtu", compression.word()));
@@ -400,6 +408,7 @@ pub fn bench_frame(frame: &FrameData, dir: &Path, repeats: usize) -> Result<Vec<
         std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
         reports.push(FrameReport {
             compression,
+            encoding,
             particles: n,
             write_s: median(writes),
             read_s: median(reads),

@@ -116,8 +116,8 @@ pub enum BenchCommand {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// Time writing and reading one frame in each compression (`none`, `zlib`, `lz4`) and
-    /// report bytes per particle; the last line is JSON.
+    /// Time writing and reading one frame in each compression (`none`, `zlib`, `lz4`), raw
+    /// and base64, and report bytes per particle; the last line is JSON.
     #[command(after_help = "Example:\n  \
         sparsph run --set h=0.0075 --frames 2 --steps-per-frame 200 --out out/big\n  \
         sparsph bench frame out/big/dam_break_0001.vtu")]
@@ -489,9 +489,10 @@ fn bench_frame(path: &Path, repeats: usize, threads: Option<usize>) -> anyhow::R
     let reports = pool.install(|| bench::bench_frame(&frame, dir, repeats))?;
     for r in &reports {
         println!(
-            "{:<5} {} particles, {} threads: write {:.4} s, read {:.4} s (medians of {}), \
+            "{:<5} {:<6} {} particles, {} threads: write {:.4} s, read {:.4} s (medians of {}), \
              {:.1} B/particle",
             r.compression.word(),
+            format!("{:?}", r.encoding).to_lowercase(),
             r.particles,
             pool.current_num_threads(),
             r.write_s,

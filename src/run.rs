@@ -469,7 +469,7 @@ fn write_surfaces(scene: &Scene, path: &Path, t: f64, keep: impl Fn(&Solid) -> b
         triangles: &triangles,
         solid: &solid,
     };
-    write_surface_vtu(path, &surface, scene.output.compression)
+    write_surface_vtu(path, &surface, &scene.output)
 }
 
 /// Writes the scene's static solids as one `.vtu` and lists it in `series`

@@ -4,7 +4,7 @@
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::output::Compression;
+use super::output::{Compression, Encoding};
 use crate::hash::CellSize;
 use crate::hash::table::{HashFunction, Probing};
 
@@ -134,6 +134,7 @@ pub struct HashFile {
 #[serde(deny_unknown_fields)]
 pub struct OutputFile {
     pub compression: Option<S<Compression>>,
+    pub encoding: Option<S<Encoding>>,
     pub arrays: Option<S<Vec<S<String>>>>,
 }
 

@@ -28,7 +28,7 @@ use crate::solids::Solid;
 use crate::sources::Emitter;
 use file::{S, SceneFile, ShapeName};
 pub use fill::InitialState;
-pub use output::{Compression, Output, PointArray};
+pub use output::{Compression, Encoding, Output, PointArray};
 use validate::Validator;
 
 /// The scene that `sparsph run` runs when given none: the course dam break.

@@ -31,6 +31,19 @@ impl Compression {
     }
 }
 
+/// How the appended binary data is stored (`output.encoding`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Encoding {
+    /// The bytes as they are: the smallest files. VTK, ParaView, pyvista and meshio read it;
+    /// readers built on vtkio 0.7 (the splashsurf command line 0.14) do not.
+    #[default]
+    Raw,
+    /// Base64 text, 4/3 the size: for readers built on vtkio 0.7, such as the splashsurf
+    /// command line, which read only this form of appended data.
+    Base64,
+}
+
 /// A point array a frame can hold besides the positions (`output.arrays`).
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
@@ -72,6 +85,9 @@ impl PointArray {
 pub struct Output {
     /// The compression of every binary array.
     pub compression: Compression,
+    /// How the appended data is stored.
+    #[serde(default)]
+    pub encoding: Encoding,
     /// The point arrays written besides the positions: sorted as in [`PointArray::ALL`], each
     /// at most once.
     pub arrays: Vec<PointArray>,
@@ -81,6 +97,7 @@ impl Default for Output {
     fn default() -> Self {
         Output {
             compression: Compression::default(),
+            encoding: Encoding::default(),
             arrays: PointArray::ALL.to_vec(),
         }
     }
@@ -102,9 +119,11 @@ impl Validator<'_> {
         };
         let f = f.into_inner();
         let compression = f.compression.map(|c| c.into_inner()).unwrap_or_default();
+        let encoding = f.encoding.map(|e| e.into_inner()).unwrap_or_default();
         let Some(given) = f.arrays else {
             return Ok(Output {
                 compression,
+                encoding,
                 arrays: PointArray::ALL.to_vec(),
             });
         };
@@ -131,6 +150,7 @@ impl Validator<'_> {
         arrays.sort();
         Ok(Output {
             compression,
+            encoding,
             arrays,
         })
     }

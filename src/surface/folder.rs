@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::io::checkpoint;
 use crate::io::series::Series;
 use crate::io::vtk::{FluidSurface, read_vtu, write_fluid_surface_vtu};
-use crate::scene::Compression;
+use crate::scene::Output;
 use crate::surface::{Geometry, Settings, reconstruct};
 
 /// The FieldData scalar of a frame that holds the run's support radius `h` (m).
@@ -181,7 +181,7 @@ pub fn write_surface(
             velocities: &mesh.velocities,
             field_data: &fields,
         },
-        Compression::default(),
+        &Output::default(),
     )?;
     Ok(FrameSurface {
         frame: place.frame,

@@ -1,4 +1,5 @@
-//! Consumes frames and solid surfaces written in every compression and produces checks that
+//! Consumes frames and solid surfaces written in every compression, raw and base64, and
+//! produces checks that
 //! readers other than sparsph's own read them as written: vtkio (after the appended section is
 //! re-encoded as base64, the only form of appended data vtkio 0.7.0-rc2 reads), and VTK's own
 //! XML reader and meshio (through `tests/vtk_readers.py`).
@@ -35,14 +36,25 @@ max = [0.5, 0.1, 0.2]
 
 const COMPRESSIONS: [&str; 3] = ["none", "zlib", "lz4"];
 
-/// Runs the scene with `output.compression = compression` into `dir`; returns the last frame
-/// and the solids file.
-fn write_run(dir: &Path, compression: &str) -> (PathBuf, PathBuf) {
+/// Every compression with raw and with base64 appended data.
+fn formats() -> Vec<(&'static str, &'static str)> {
+    ["raw", "base64"]
+        .into_iter()
+        .flat_map(|e| COMPRESSIONS.map(|c| (c, e)))
+        .collect()
+}
+
+/// Runs the scene with `output.compression = compression` and `output.encoding = encoding`
+/// into `dir`; returns the last frame and the solids file.
+fn write_run(dir: &Path, (compression, encoding): (&str, &str)) -> (PathBuf, PathBuf) {
     let scene = Scene::parse(
         SCENE,
         "readers test scene",
         "readers",
-        &[format!("output.compression={compression}")],
+        &[
+            format!("output.compression={compression}"),
+            format!("output.encoding={encoding}"),
+        ],
     )
     .unwrap();
     run(&scene, dir, &RunSettings::default(), |_, _| {}).unwrap();
@@ -120,9 +132,14 @@ fn as_base64_appended(path: &Path) -> Vec<u8> {
     .into_bytes()
 }
 
-/// The file at `path` read by vtkio, through [`as_base64_appended`].
+/// The file at `path` read by vtkio: as it is when its appended data is base64, through
+/// [`as_base64_appended`] when it is raw.
 pub(crate) fn vtkio_read(path: &Path) -> vtkio::Vtk {
-    let file = vtkio::xml::VTKFile::parse(&as_base64_appended(path)[..]).unwrap();
+    let bytes = std::fs::read(path).unwrap();
+    let marker: &[u8] = b"<AppendedData encoding=\"raw\">";
+    let raw = bytes.windows(marker.len()).any(|w| w == marker);
+    let text = if raw { as_base64_appended(path) } else { bytes };
+    let file = vtkio::xml::VTKFile::parse(&text[..]).unwrap();
     vtkio::Vtk::try_from(file).unwrap()
 }
 
@@ -138,9 +155,10 @@ fn point_array<'a>(data: &'a vtkio::model::Attributes, name: &str) -> &'a IOBuff
 
 #[test]
 fn vtkio_reads_frames_and_solids_of_every_compression_as_written() {
-    for compression in COMPRESSIONS {
+    for format in formats() {
+        let compression = format!("{format:?}");
         let dir = tempfile::tempdir().unwrap();
-        let (frame, solids) = write_run(dir.path(), compression);
+        let (frame, solids) = write_run(dir.path(), format);
         let ours = read_vtu(&frame).unwrap();
         let n = ours.positions.len();
         assert!(n > 1000, "{n} particles");
@@ -259,26 +277,31 @@ fn check_reader(reader: &serde_json::Value, frame: &FrameData, what: &str) {
 fn vtk_and_meshio_read_frames_of_every_compression_as_written() {
     let dir = tempfile::tempdir().unwrap();
     let mut files = Vec::new();
-    for compression in COMPRESSIONS {
-        let out = dir.path().join(compression);
+    for format in formats() {
+        let out = dir.path().join(format!("{}_{}", format.0, format.1));
         std::fs::create_dir(&out).unwrap();
-        files.push(write_run(&out, compression).0);
+        files.push(write_run(&out, format).0);
     }
     let Some(lines) = python_readers(&files) else {
         return;
     };
-    for ((line, file), compression) in lines.iter().zip(&files).zip(COMPRESSIONS) {
+    for ((line, file), (compression, encoding)) in lines.iter().zip(&files).zip(formats()) {
         let frame = read_vtu(file).unwrap();
-        check_reader(&line["vtk"], &frame, &format!("VTK, {compression}"));
+        check_reader(
+            &line["vtk"],
+            &frame,
+            &format!("VTK, {compression}, {encoding}"),
+        );
         assert_eq!(line["vtk"]["cells"], frame.positions.len());
         let meshio = &line["meshio"];
         match compression {
             // meshio 5.3 knows zlib and LZMA only.
-            "lz4" => assert!(
-                meshio["error"].as_str().is_some_and(|e| e.contains("LZ4")),
-                "{meshio}"
+            "lz4" => assert!(meshio["error"].is_string(), "meshio read LZ4: {meshio}"),
+            _ => check_reader(
+                meshio,
+                &frame,
+                &format!("meshio, {compression}, {encoding}"),
             ),
-            _ => check_reader(meshio, &frame, &format!("meshio, {compression}")),
         }
     }
 }

@@ -1,9 +1,13 @@
-//! Consumes the bytes of a VTK XML UnstructuredGrid file with raw appended data (as
+//! Consumes the bytes of a VTK XML UnstructuredGrid file with appended data, raw or base64 (as
 //! [`super::encode`] writes it, uncompressed, zlib or LZ4) and produces its data arrays:
 //! the FieldData scalars, the point arrays and the points, by name.
 
 use std::io::Read;
 
+use base64::Engine;
+use base64::engine::general_purpose::STANDARD;
+
+use super::encode::base64_len;
 use super::xml::{Tag, parse_tag};
 
 /// Where a data array sits in the dataset.
@@ -61,12 +65,15 @@ pub(super) fn decode(bytes: &[u8]) -> Result<Decoded, String> {
     let tag_text =
         std::str::from_utf8(&appended_tag[..=tag_end]).map_err(|_| "bad <AppendedData> tag")?;
     let tag = parse_tag(tag_text)?;
-    if tag.get("encoding") != Some("raw") {
-        return Err(format!(
-            "appended data of encoding {:?}; only raw appended data is read",
-            tag.get("encoding")
-        ));
-    }
+    let base64 = match tag.get("encoding") {
+        Some("raw") => false,
+        Some("base64") => true,
+        other => {
+            return Err(format!(
+                "appended data of encoding {other:?}, not raw or base64"
+            ));
+        }
+    };
     let after = &appended_tag[tag_end + 1..];
     let underscore = after
         .iter()
@@ -83,9 +90,12 @@ pub(super) fn decode(bytes: &[u8]) -> Result<Decoded, String> {
             "Piece" => decoded.points = count(tag, "NumberOfPoints")?,
             "DataArray" => {
                 let section = section.ok_or("a <DataArray> outside every known section")?;
-                decoded
-                    .arrays
-                    .push(array(tag, section, data, compressor, wide_header)?);
+                let layout = Layout {
+                    compressor,
+                    wide_header,
+                    base64,
+                };
+                decoded.arrays.push(array(tag, section, data, layout)?);
             }
             _ => {}
         }
@@ -175,14 +185,18 @@ fn count(tag: &Tag, key: &str) -> Result<usize, String> {
         .map_err(|_| format!("{key}=\"{value}\" is not a count"))
 }
 
-/// Decodes the `<DataArray>` of `tag` from the appended `data`.
-fn array(
-    tag: &Tag,
-    section: Section,
-    data: &[u8],
+/// How the appended data of a file is laid out.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
     compressor: Compressor,
+    /// UInt64 headers (else UInt32).
     wide_header: bool,
-) -> Result<Array, String> {
+    /// Base64 text (else raw bytes).
+    base64: bool,
+}
+
+/// Decodes the `<DataArray>` of `tag` from the appended `data`.
+fn array(tag: &Tag, section: Section, data: &[u8], layout: Layout) -> Result<Array, String> {
     let name = tag.get("Name").unwrap_or_default().to_string();
     let fail = |message: String| format!("array `{name}`: {message}");
     if tag.get("format") != Some("appended") {
@@ -200,9 +214,19 @@ fn array(
     let at = data
         .get(offset..)
         .ok_or_else(|| fail(format!("offset {offset} lies past the end of the file")))?;
-    let bytes = match compressor {
-        Compressor::None => uncompressed(at, wide_header),
-        compressor => decompress(at, wide_header, compressor),
+    let wide = layout.wide_header;
+    let compressed = layout.compressor != Compressor::None;
+    let decoded;
+    let at = match layout.base64 {
+        true => {
+            decoded = from_base64(at, compressed, wide).map_err(fail)?;
+            &decoded[..]
+        }
+        false => at,
+    };
+    let bytes = match layout.compressor {
+        Compressor::None => uncompressed(at, wide),
+        compressor => decompress(at, wide, compressor),
     }
     .map_err(fail)?;
     let values = widen(scalar, &bytes).map_err(fail)?;
@@ -212,6 +236,38 @@ fn array(
         components,
         values,
     })
+}
+
+/// The raw layout (header, then values or blocks) of the base64 array at the start of `text`,
+/// encoded as VTK encodes it: an uncompressed array's header and values together, a compressed
+/// array's header and blocks apart.
+fn from_base64(text: &[u8], compressed: bool, wide: bool) -> Result<Vec<u8>, String> {
+    let size = if wide { 8 } else { 4 };
+    let decode = |chars: usize, from: usize| -> Result<Vec<u8>, String> {
+        let piece = from
+            .checked_add(chars)
+            .and_then(|end| text.get(from..end))
+            .ok_or("the file ends inside a base64 array")?;
+        STANDARD
+            .decode(piece)
+            .map_err(|e| format!("bad base64: {e}"))
+    };
+    let first = word(&decode(base64_len(size), 0)?, 0, wide)?;
+    if !compressed {
+        let all = decode(base64_len(size.saturating_add(first)), 0)?;
+        return Ok(all);
+    }
+    let header_bytes = first
+        .checked_add(3)
+        .and_then(|w| w.checked_mul(size))
+        .ok_or("the array header is too large")?;
+    let header_chars = base64_len(header_bytes);
+    let mut raw = decode(header_chars, 0)?;
+    let packed = (0..first).try_fold(0usize, |sum, b| {
+        word(&raw, 3 + b, wide).map(|n| sum.saturating_add(n))
+    })?;
+    raw.extend(decode(base64_len(packed), header_chars)?);
+    Ok(raw)
 }
 
 /// Reads header word `i` (UInt64 or UInt32).

@@ -1,6 +1,7 @@
 //! Consumes typed arrays and a [`Compression`] and produces the bytes of a VTK XML file whose
 //! arrays are raw appended data: the XML head names each array and its offset, and the
-//! `<AppendedData encoding="raw">` section after it holds the bytes.
+//! `<AppendedData encoding="raw">` section after it holds the bytes (or their base64, with
+//! `output.encoding = "base64"`).
 //!
 //! Each array's bytes in the appended section are, with `header_type="UInt64"` and the layout
 //! of VTK's `vtkXMLWriter`:
@@ -18,8 +19,10 @@ use std::ops::Range;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
+use base64::engine::general_purpose::STANDARD;
+
 use super::xml::escape_attribute;
-use crate::scene::Compression;
+use crate::scene::{Compression, Encoding, Output};
 
 /// Uncompressed bytes per compressed block: a multiple of 24, so that a block holds whole
 /// values and whole `Float64 x 3` tuples.
@@ -144,23 +147,32 @@ pub(super) fn compressor_name(compression: Compression) -> Option<&'static str> 
     }
 }
 
-/// An array's appended bytes: streamed from the values when uncompressed, held compressed.
+/// An array's appended bytes: streamed from the values when uncompressed, held compressed
+/// (with the length of their block header).
 enum Payload<'a> {
     Raw(Values<'a>),
-    Compressed(Vec<u8>),
+    Compressed { header: usize, bytes: Vec<u8> },
+}
+
+/// Characters of the padded base64 of `bytes` bytes.
+pub(super) fn base64_len(bytes: usize) -> usize {
+    bytes.div_ceil(3).saturating_mul(4)
 }
 
 /// A VTK XML file being assembled: the head's text, then the payloads in order.
 pub(super) struct Document<'a> {
     compression: Compression,
+    encoding: Encoding,
     head: String,
     payloads: Vec<Payload<'a>>,
     offset: usize,
 }
 
 impl<'a> Document<'a> {
-    /// Starts a file of dataset type `UnstructuredGrid`.
-    pub(super) fn new(compression: Compression) -> Self {
+    /// Starts a file of dataset type `UnstructuredGrid`, compressed and encoded as `output`
+    /// says.
+    pub(super) fn new(output: &Output) -> Self {
+        let compression = output.compression;
         let compressor = compressor_name(compression)
             .map(|c| format!(" compressor=\"{c}\""))
             .unwrap_or_default();
@@ -171,6 +183,7 @@ impl<'a> Document<'a> {
         );
         Document {
             compression,
+            encoding: output.encoding,
             head,
             payloads: Vec::new(),
             offset: 0,
@@ -204,39 +217,98 @@ impl<'a> Document<'a> {
             escape_attribute(name),
             self.offset
         ));
+        let base64 = self.encoding == Encoding::Base64;
         let payload = match self.compression {
             Compression::None => {
-                self.offset += 8 + values.byte_len();
+                let bytes = 8 + values.byte_len();
+                self.offset += if base64 { base64_len(bytes) } else { bytes };
                 Payload::Raw(values)
             }
             compression => {
-                let bytes = compressed(values, compression);
-                self.offset += bytes.len();
-                Payload::Compressed(bytes)
+                let (header, bytes) = compressed(values, compression);
+                self.offset += match base64 {
+                    true => base64_len(header) + base64_len(bytes.len() - header),
+                    false => bytes.len(),
+                };
+                Payload::Compressed { header, bytes }
             }
         };
         self.payloads.push(payload);
     }
 
-    /// Writes the head, closes the dataset and writes the appended section.
+    /// Writes the head, closes the dataset and writes the appended section: raw, or each
+    /// array's base64 as VTK writes it (an uncompressed array's header and values together, a
+    /// compressed array's header and blocks apart).
     pub(super) fn finish(self, out: &mut dyn Write) -> std::io::Result<()> {
+        let base64 = self.encoding == Encoding::Base64;
+        let word = if base64 { "base64" } else { "raw" };
         out.write_all(self.head.as_bytes())?;
-        out.write_all(b"  </UnstructuredGrid>\n  <AppendedData encoding=\"raw\">\n   _")?;
-        let mut buffer = Vec::with_capacity(BLOCK_BYTES);
+        write!(
+            out,
+            "  </UnstructuredGrid>\n  <AppendedData encoding=\"{word}\">\n   _"
+        )?;
+        let mut buffer = Vec::with_capacity(BLOCK_BYTES + 8);
         for payload in self.payloads {
             match payload {
                 Payload::Raw(values) => {
-                    out.write_all(&(values.byte_len() as u64).to_le_bytes())?;
+                    let mut sink = Sink::new(out, base64);
+                    sink.write_all(&(values.byte_len() as u64).to_le_bytes())?;
                     for block in blocks(values.byte_len()) {
                         buffer.clear();
                         values.push_bytes(block, &mut buffer);
-                        out.write_all(&buffer)?;
+                        sink.write_all(&buffer)?;
+                    }
+                    sink.finish()?;
+                }
+                Payload::Compressed { header, bytes } => {
+                    for part in [&bytes[..header], &bytes[header..]] {
+                        let mut sink = Sink::new(out, base64);
+                        sink.write_all(part)?;
+                        sink.finish()?;
                     }
                 }
-                Payload::Compressed(bytes) => out.write_all(&bytes)?,
             }
         }
         out.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
+    }
+}
+
+/// Where appended bytes go: straight to the file, or through a base64 encoder (padded at
+/// [`Sink::finish`]).
+enum Sink<'w> {
+    Raw(&'w mut dyn Write),
+    // Boxed: the encoder holds its buffers inline (over 1 KiB), one per array written.
+    Base64(
+        Box<
+            base64::write::EncoderWriter<
+                'static,
+                base64::engine::GeneralPurpose,
+                &'w mut dyn Write,
+            >,
+        >,
+    ),
+}
+
+impl<'w> Sink<'w> {
+    fn new(out: &'w mut dyn Write, base64: bool) -> Self {
+        match base64 {
+            true => Sink::Base64(Box::new(base64::write::EncoderWriter::new(out, &STANDARD))),
+            false => Sink::Raw(out),
+        }
+    }
+
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        match self {
+            Sink::Raw(out) => out.write_all(bytes),
+            Sink::Base64(encoder) => encoder.write_all(bytes),
+        }
+    }
+
+    fn finish(self) -> std::io::Result<()> {
+        match self {
+            Sink::Raw(_) => Ok(()),
+            Sink::Base64(mut encoder) => encoder.finish().map(|_| ()),
+        }
     }
 }
 
@@ -245,8 +317,8 @@ fn blocks(len: usize) -> impl Iterator<Item = Range<usize>> {
     (0..len.div_ceil(BLOCK_BYTES)).map(move |b| b * BLOCK_BYTES..((b + 1) * BLOCK_BYTES).min(len))
 }
 
-/// The compressed header and blocks of `values`.
-fn compressed(values: Values, compression: Compression) -> Vec<u8> {
+/// The compressed header and blocks of `values`, and the header's length.
+fn compressed(values: Values, compression: Compression) -> (usize, Vec<u8>) {
     let len = values.byte_len();
     let ranges: Vec<Range<usize>> = blocks(len).collect();
     let packed: Vec<Vec<u8>> = ranges
@@ -264,10 +336,11 @@ fn compressed(values: Values, compression: Compression) -> Vec<u8> {
     let mut bytes =
         Vec::with_capacity(8 * (3 + packed.len()) + packed.iter().map(Vec::len).sum::<usize>());
     header.for_each(|n| bytes.extend_from_slice(&(n as u64).to_le_bytes()));
+    let header = bytes.len();
     packed
         .iter()
         .for_each(|block| bytes.extend_from_slice(block));
-    bytes
+    (header, bytes)
 }
 
 fn compress_block(raw: &[u8], compression: Compression) -> Vec<u8> {
@@ -319,7 +392,8 @@ mod tests {
         let n = BLOCK_BYTES / 4 * 2 + 5;
         let data: Vec<f32> = (0..n).map(|i| (i % 17) as f32).collect();
         for compression in [Compression::Zlib, Compression::Lz4] {
-            let bytes = compressed(Values::F32(&data), compression);
+            let (header, bytes) = compressed(Values::F32(&data), compression);
+            assert_eq!(header, 8 * 6);
             let word = |i: usize| u64::from_le_bytes(bytes[8 * i..8 * i + 8].try_into().unwrap());
             assert_eq!([word(0), word(1), word(2)], [3, BLOCK_BYTES as u64, 20]);
             let sizes: u64 = (3..6).map(word).sum();

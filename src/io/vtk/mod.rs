@@ -1,6 +1,6 @@
 //! Consumes one [`Frame`] of particle arrays borrowed from the simulation (or a triangle
-//! [`Surface`]) and produces a VTK XML UnstructuredGrid file (`.vtu`) with raw appended binary
-//! data, uncompressed or compressed with zlib or LZ4; reads such a file back into [`FrameData`].
+//! [`Surface`]) and produces a VTK XML UnstructuredGrid file (`.vtu`) with appended binary data
+//! (raw, or base64 for readers built on vtkio), uncompressed or compressed with zlib or LZ4; reads such a file back into [`FrameData`].
 //!
 //! Layout of a frame: FieldData holding `TIME` (Float64, the ParaView convention) followed by
 //! the frame's extra scalars; Float64 points; one `VTK_VERTEX` cell per particle; the point
@@ -27,7 +27,7 @@ use glam::{DVec3, Vec3};
 
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
-use crate::scene::{Compression, Output, PointArray};
+use crate::scene::{Output, PointArray};
 use decode::Section;
 use encode::{Document, Values};
 pub(crate) use xml::{escape_attribute, parse_tag};
@@ -171,7 +171,7 @@ fn field_data(doc: &mut Document, time: f64, fields: &[(&str, f64)]) {
 /// The file of `frame`, which has passed [`check_frame`].
 fn frame_document<'a>(frame: &Frame<'a>, output: &Output) -> Document<'a> {
     let n = frame.positions.len();
-    let mut doc = Document::new(output.compression);
+    let mut doc = Document::new(output);
     field_data(&mut doc, frame.time, frame.field_data);
     doc.text(&format!(
         "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n"
@@ -315,7 +315,7 @@ pub struct Surface<'a> {
 /// Writes `surface` to `path` as a `.vtu` of triangles with the cell array `solid`, compressed
 /// with `compression`, atomically. Fails with [`Error::Vtk`] when the arrays do not fit together
 /// (an index out of range, a count beyond `u32`).
-pub fn write_surface_vtu(path: &Path, surface: &Surface, compression: Compression) -> Result<()> {
+pub fn write_surface_vtu(path: &Path, surface: &Surface, output: &Output) -> Result<()> {
     let (n, t) = (surface.vertices.len(), surface.triangles.len());
     let bad = surface.triangles.iter().flatten().any(|&v| v as usize >= n);
     if bad || surface.solid.len() != t || u32::try_from(3 * t).is_err() {
@@ -327,7 +327,7 @@ pub fn write_surface_vtu(path: &Path, surface: &Surface, compression: Compressio
             ),
         ));
     }
-    let mut doc = Document::new(compression);
+    let mut doc = Document::new(output);
     doc.text(&format!(
         "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{t}\">\n      <CellData Scalars=\"solid\">\n"
     ));
@@ -364,11 +364,7 @@ pub struct FluidSurface<'a> {
 /// (Float32 x 3) and FieldData `TIME` first, compressed with `compression`, atomically. Fails
 /// with [`Error::Vtk`] when the arrays do not fit together (an index out of range, a velocity
 /// count other than the vertex count, a count beyond `u32`) or a field-data name is unusable.
-pub fn write_fluid_surface_vtu(
-    path: &Path,
-    surface: &FluidSurface,
-    compression: Compression,
-) -> Result<()> {
+pub fn write_fluid_surface_vtu(path: &Path, surface: &FluidSurface, output: &Output) -> Result<()> {
     let (n, t) = (surface.vertices.len(), surface.triangles.len());
     let bad = surface.triangles.iter().flatten().any(|&v| v as usize >= n);
     if bad || surface.velocities.len() != n || u32::try_from(3 * t).is_err() {
@@ -381,7 +377,7 @@ pub fn write_fluid_surface_vtu(
         ));
     }
     check_field_names(surface.field_data).map_err(|message| vtk_error(path, message))?;
-    let mut doc = Document::new(compression);
+    let mut doc = Document::new(output);
     field_data(&mut doc, surface.time, surface.field_data);
     doc.text(&format!(
         "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{t}\">\n      <PointData Vectors=\"velocity\">\n"
@@ -409,6 +405,7 @@ pub fn write_fluid_surface_vtu(
 mod tests {
     use super::*;
     use crate::random::SplitMix64;
+    use crate::scene::{Compression, Encoding};
 
     struct Arrays {
         positions: Vec<DVec3>,
@@ -475,6 +472,20 @@ mod tests {
         }
     }
 
+    /// Every compression, raw and in base64.
+    fn formats() -> Vec<Output> {
+        [Encoding::Raw, Encoding::Base64]
+            .into_iter()
+            .flat_map(|encoding| {
+                ENCODINGS.map(|compression| Output {
+                    compression,
+                    encoding,
+                    ..Output::default()
+                })
+            })
+            .collect()
+    }
+
     /// The file's text up to its appended data.
     fn head(path: &Path) -> String {
         let bytes = std::fs::read(path).unwrap();
@@ -491,9 +502,9 @@ mod tests {
         let mut a = arrays(50_000);
         a.positions[0] = DVec3::new(9_999.999_999_999_9, -0.0, 1e-9);
         a.positions[1] = DVec3::new(f64::MIN_POSITIVE, 5e-324, -9_876.543_210_987_654);
-        for compression in ENCODINGS {
-            let path = dir.path().join(format!("{compression:?}.vtu"));
-            write_vtu(&path, &frame(&a, FIELDS), &compressed(compression)).unwrap();
+        for output in formats() {
+            let path = dir.path().join(format!("{:?}.vtu", output.compression));
+            write_vtu(&path, &frame(&a, FIELDS), &output).unwrap();
             let back = read_vtu(&path).unwrap();
             assert_eq!(back.time.to_bits(), (0.1f64 + 0.2).to_bits());
             assert_eq!(back.positions.len(), a.positions.len());
@@ -517,9 +528,9 @@ mod tests {
     fn empty_frame_writes_and_reads_back() {
         let dir = tempfile::tempdir().unwrap();
         let a = arrays(0);
-        for compression in ENCODINGS {
-            let path = dir.path().join(format!("{compression:?}.vtu"));
-            write_vtu(&path, &frame(&a, &[]), &compressed(compression)).unwrap();
+        for output in formats() {
+            let path = dir.path().join(format!("{:?}.vtu", output.compression));
+            write_vtu(&path, &frame(&a, &[]), &output).unwrap();
             assert!(head(&path).contains("<Piece NumberOfPoints=\"0\" NumberOfCells=\"0\">"));
             let back = read_vtu(&path).unwrap();
             assert_eq!(
@@ -727,7 +738,7 @@ mod tests {
             (&[[0, 1, 2]][..], &[Vec3::ZERO; 2][..]),
         ] {
             let err =
-                write_fluid_surface_vtu(&path, &surface(triangles, velocities), Compression::Zlib)
+                write_fluid_surface_vtu(&path, &surface(triangles, velocities), &Output::default())
                     .unwrap_err();
             assert!(
                 matches!(&err, Error::Vtk { path: p, message } if *p == path
@@ -739,7 +750,7 @@ mod tests {
         write_fluid_surface_vtu(
             &path,
             &surface(&[[0, 1, 2]], &[Vec3::X; 3]),
-            Compression::Zlib,
+            &Output::default(),
         )
         .unwrap();
         let text = head(&path);
@@ -752,9 +763,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let a = arrays(300);
         let mut rng = SplitMix64::new(11);
-        for compression in ENCODINGS {
+        for output in formats() {
+            let compression = output.compression;
             let path = dir.path().join(format!("{compression:?}.vtu"));
-            write_vtu(&path, &frame(&a, FIELDS), &compressed(compression)).unwrap();
+            write_vtu(&path, &frame(&a, FIELDS), &output).unwrap();
             let good = std::fs::read(&path).unwrap();
             for _ in 0..300 {
                 let mut bytes = good.clone();
