@@ -1,6 +1,7 @@
 //! Consumes one [`Frame`] of particle arrays borrowed from the simulation (or a triangle
 //! [`Surface`]) and produces a VTK XML UnstructuredGrid file (`.vtu`) with appended binary data
-//! (raw, or base64 for readers built on vtkio), uncompressed or compressed with zlib or LZ4; reads such a file back into [`FrameData`].
+//! (raw, or base64 for readers built on vtkio), uncompressed or compressed with zlib or LZ4;
+//! reads such a file back into [`FrameData`].
 //!
 //! Layout of a frame: FieldData holding `TIME` (Float64, the ParaView convention) followed by
 //! the frame's extra scalars; Float64 points; one `VTK_VERTEX` cell per particle; the point
