@@ -345,7 +345,7 @@ fn compressed(values: Values, compression: Compression) -> (usize, Vec<u8>) {
 
 fn compress_block(raw: &[u8], compression: Compression) -> Vec<u8> {
     match compression {
-        Compression::None => raw.to_vec(),
+        Compression::None => unreachable!("uncompressed arrays are streamed, not packed"),
         Compression::Zlib => {
             let mut encoder = flate2::write::ZlibEncoder::new(
                 Vec::with_capacity(raw.len() / 2),

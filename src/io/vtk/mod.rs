@@ -199,21 +199,26 @@ fn frame_document<'a>(frame: &Frame<'a>, output: &Output) -> Document<'a> {
     }
     doc.text("      </PointData>\n");
     // `check_frame` guarantees that `n` fits in a u32.
-    cells(&mut doc, frame.positions, n, 1, VTK_VERTEX);
+    let vertices = Values::Ramp {
+        first: 0,
+        step: 1,
+        count: n,
+    };
+    points_and_cells(&mut doc, frame.positions, vertices, (n, 1, VTK_VERTEX));
     doc
 }
 
-/// Writes `<Points>` and `<Cells>` of `count` cells of `corners` points each, numbered in
-/// order, of VTK type `kind`, and closes the piece.
-fn cells<'a>(doc: &mut Document<'a>, points: &'a [DVec3], count: usize, corners: u32, kind: u8) {
+/// Writes `<Points>` and `<Cells>`: `count` cells of `corners` points each, of VTK type `kind`,
+/// their point numbers `connectivity`, and closes the piece.
+fn points_and_cells<'a>(
+    doc: &mut Document<'a>,
+    points: &'a [DVec3],
+    connectivity: Values<'a>,
+    (count, corners, kind): (usize, u32, u8),
+) {
     doc.text("      <Points>\n");
     doc.array("        ", "Points", Values::F64x3(points), false);
     doc.text("      </Points>\n      <Cells>\n");
-    let connectivity = Values::Ramp {
-        first: 0,
-        step: 1,
-        count: corners as usize * count,
-    };
     doc.array("        ", "connectivity", connectivity, false);
     cell_offsets_and_types(doc, count, corners, kind);
 }
@@ -314,12 +319,11 @@ pub struct Surface<'a> {
 }
 
 /// Writes `surface` to `path` as a `.vtu` of triangles with the cell array `solid`, compressed
-/// with `compression`, atomically. Fails with [`Error::Vtk`] when the arrays do not fit together
+/// and encoded as `output` says, atomically. Fails with [`Error::Vtk`] when the arrays do not fit together
 /// (an index out of range, a count beyond `u32`).
 pub fn write_surface_vtu(path: &Path, surface: &Surface, output: &Output) -> Result<()> {
     let (n, t) = (surface.vertices.len(), surface.triangles.len());
-    let bad = surface.triangles.iter().flatten().any(|&v| v as usize >= n);
-    if bad || surface.solid.len() != t || u32::try_from(3 * t).is_err() {
+    if !triangles_fit(surface.triangles, n) || surface.solid.len() != t {
         return Err(vtk_error(
             path,
             format!(
@@ -333,17 +337,22 @@ pub fn write_surface_vtu(path: &Path, surface: &Surface, output: &Output) -> Res
         "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{t}\">\n      <CellData Scalars=\"solid\">\n"
     ));
     doc.array("        ", "solid", Values::U32(surface.solid), false);
-    doc.text("      </CellData>\n      <Points>\n");
-    doc.array("        ", "Points", Values::F64x3(surface.vertices), false);
-    doc.text("      </Points>\n      <Cells>\n");
-    doc.array(
-        "        ",
-        "connectivity",
-        Values::Triangles(surface.triangles),
-        false,
+    doc.text("      </CellData>\n");
+    let connectivity = Values::Triangles(surface.triangles);
+    points_and_cells(
+        &mut doc,
+        surface.vertices,
+        connectivity,
+        (t, 3, VTK_TRIANGLE),
     );
-    cell_offsets_and_types(&mut doc, t, 3, VTK_TRIANGLE);
     write_atomic(path, |out| doc.finish(out))
+}
+
+/// Whether every corner of `triangles` is one of `vertices` vertices and their connectivity
+/// counts fit the UInt32 offsets.
+fn triangles_fit(triangles: &[[u32; 3]], vertices: usize) -> bool {
+    let inside = triangles.iter().flatten().all(|&v| (v as usize) < vertices);
+    inside && u32::try_from(3 * triangles.len()).is_ok()
 }
 
 /// A fluid's free surface at one frame: triangles with the fluid's velocity at every vertex.
@@ -362,13 +371,12 @@ pub struct FluidSurface<'a> {
 }
 
 /// Writes `surface` to `path` as a `.vtu` of triangles with the point array `velocity`
-/// (Float32 x 3) and FieldData `TIME` first, compressed with `compression`, atomically. Fails
+/// (Float32 x 3) and FieldData `TIME` first, compressed and encoded as `output` says, atomically. Fails
 /// with [`Error::Vtk`] when the arrays do not fit together (an index out of range, a velocity
 /// count other than the vertex count, a count beyond `u32`) or a field-data name is unusable.
 pub fn write_fluid_surface_vtu(path: &Path, surface: &FluidSurface, output: &Output) -> Result<()> {
     let (n, t) = (surface.vertices.len(), surface.triangles.len());
-    let bad = surface.triangles.iter().flatten().any(|&v| v as usize >= n);
-    if bad || surface.velocities.len() != n || u32::try_from(3 * t).is_err() {
+    if !triangles_fit(surface.triangles, n) || surface.velocities.len() != n {
         return Err(vtk_error(
             path,
             format!(
@@ -389,16 +397,14 @@ pub fn write_fluid_surface_vtu(path: &Path, surface: &FluidSurface, output: &Out
         Values::F32x3(surface.velocities),
         false,
     );
-    doc.text("      </PointData>\n      <Points>\n");
-    doc.array("        ", "Points", Values::F64x3(surface.vertices), false);
-    doc.text("      </Points>\n      <Cells>\n");
-    doc.array(
-        "        ",
-        "connectivity",
-        Values::Triangles(surface.triangles),
-        false,
+    doc.text("      </PointData>\n");
+    let connectivity = Values::Triangles(surface.triangles);
+    points_and_cells(
+        &mut doc,
+        surface.vertices,
+        connectivity,
+        (t, 3, VTK_TRIANGLE),
     );
-    cell_offsets_and_types(&mut doc, t, 3, VTK_TRIANGLE);
     write_atomic(path, |out| doc.finish(out))
 }
 
