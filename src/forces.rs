@@ -15,6 +15,7 @@ use rayon::prelude::*;
 use crate::kernel::{CourseKernel, WendlandKernel};
 use crate::neighbors::{MirrorImages, NeighborLists};
 use crate::scene::Plane;
+use crate::tension::SurfaceTension;
 
 /// The parameters of the pair force.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -149,12 +150,16 @@ impl WcsphForce {
 /// Each pair's term is antisymmetric bit for bit (its operands commute), so
 /// momentum is conserved to round-off of the sums.
 ///
+/// With surface tension, each pair adds its cohesion and each wall near a
+/// particle its adhesion ([`SurfaceTension`]); mirror images add none.
+///
 /// `pressure_terms` is scratch space for `s p_i / rho_i^2`, computed once
 /// per particle before the pairs.
 pub fn wcsph(
     neighbors: &NeighborLists,
     input: &ForceInput<'_>,
     force: &WcsphForce,
+    tension: Option<&SurfaceTension>,
     pressure_terms: &mut Vec<f32>,
     acceleration: &mut [Vec3],
 ) {
@@ -209,6 +214,12 @@ pub fn wcsph(
                 let vj = mirror.velocity(input.velocity[j]);
                 a += pair(xi, vi, pi_over, rho_i, xj, vj, j);
             }
+        }
+        if let Some(t) = tension {
+            for &j in list {
+                a += t.pair((xi - input.position[j as usize]).as_vec3(), 1.0);
+            }
+            a += t.walls(xi);
         }
         a
     });

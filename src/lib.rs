@@ -32,6 +32,7 @@ pub mod sim;
 pub mod solids;
 pub mod sources;
 pub mod surface;
+pub mod tension;
 
 pub use error::{Error, Result, SceneError};
 pub use particles::Particles;

@@ -15,9 +15,10 @@ use crate::integrate::Walls;
 use crate::kernel::{CourseKernel, WendlandKernel};
 use crate::neighbors::{self, NeighborLists};
 use crate::particles::Particles;
-use crate::scene::{Model, Scene, TimeStep, gravity_ramp_factor};
+use crate::scene::{Model, Plane, Scene, Tension, TimeStep, gravity_ramp_factor};
 use crate::solids::boundary::{Boundary, BoundaryForce, BoundaryKernel, MirrorPlane};
 use crate::sources::Emitter;
+use crate::tension::SurfaceTension;
 
 /// The largest `|v|` of `vectors`, 0 for none.
 fn max_norm(vectors: &[Vec3]) -> f32 {
@@ -290,6 +291,10 @@ pub struct Simulation {
     next_id: u32,
     escaped: Vec<bool>,
     pressure_terms: Vec<f32>,
+    /// The scene's surface tension and the walls' adhesion, and the
+    /// cohesion they give at the current mass (`wcsph`).
+    tension_settings: Tension,
+    tension: Option<SurfaceTension>,
     /// Whether stage 3 counts its table lookups ([`Simulation::count_lookups`]),
     /// and what the last counting pass saw.
     counting: bool,
@@ -328,7 +333,7 @@ impl Simulation {
                 (scene.rest_density / f.kernel.lattice_sum(scene.spacing)) as f32
             }
         };
-        sim.physics.set_mass(mass);
+        sim.set_mass(mass);
         sim.density_current = false;
         sim.refresh_density();
         sim
@@ -340,7 +345,7 @@ impl Simulation {
     pub fn restore(scene: &Scene, state: SimState) -> Self {
         let mut sim = Self::assemble(scene, state.particles);
         let c = state.clock;
-        sim.physics.set_mass(c.mass);
+        sim.set_mass(c.mass);
         sim.time = c.time;
         sim.base_time = c.base_time;
         sim.base_steps = c.base_steps;
@@ -457,6 +462,8 @@ impl Simulation {
             next_id: 0,
             escaped: Vec::new(),
             pressure_terms: Vec::new(),
+            tension_settings: scene.tension.clone(),
+            tension: None,
             counting: false,
             lookups: None,
             times: StageTimes::default(),
@@ -476,6 +483,27 @@ impl Simulation {
             lists_stale: true,
             searches: 0,
         }
+    }
+
+    /// Sets the particle mass, and with it the strength of the cohesion.
+    fn set_mass(&mut self, mass: f32) {
+        self.physics.set_mass(mass);
+        let Physics::Wcsph(f) = &self.physics else {
+            return;
+        };
+        let t = &self.tension_settings;
+        let walls: Vec<(Plane, f64)> = f
+            .walls
+            .iter()
+            .map(|&p| (p, t.wall_adhesion[2 * p.axis + usize::from(p.inward < 0.0)]))
+            .collect();
+        self.tension = SurfaceTension::new(
+            t.surface_tension,
+            f.rest_density as f64,
+            mass as f64,
+            f.kernel.support_radius as f64,
+            &walls,
+        );
     }
 
     /// The course's mass normalisation, over the fluid alone (the boundary
@@ -591,7 +619,11 @@ impl Simulation {
                 } else {
                     f64::INFINITY
                 };
-                courant.min(force)
+                let capillary = match (&self.tension, &self.physics) {
+                    (Some(t), Physics::Wcsph(f)) => t.capillary_step(f.rest_density as f64),
+                    _ => f64::INFINITY,
+                };
+                courant.min(force).min(capillary)
             }
         }
     }
@@ -708,6 +740,7 @@ impl Simulation {
                 &self.neighbors,
                 &input,
                 f,
+                self.tension.as_ref(),
                 &mut self.pressure_terms,
                 &mut p.acceleration,
             ),
@@ -722,6 +755,9 @@ impl Simulation {
                 &mut p.acceleration,
                 |rho| physics.pressure(rho),
             );
+            if let Some(t) = &self.tension {
+                boundary.add_adhesion(&p.position, t, &mut p.acceleration);
+            }
         }
     }
 

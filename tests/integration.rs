@@ -16,5 +16,6 @@ mod integration {
     #[cfg(feature = "surface")]
     mod surface;
     mod survive;
+    mod tension;
     mod validation;
 }

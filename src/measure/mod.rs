@@ -10,6 +10,7 @@ use crate::run::advance_to_frame;
 use crate::scene::Scene;
 use crate::sim::Simulation;
 
+pub mod droplet;
 pub mod spheric;
 
 /// The pressure the fluid exerts at `point` (Pa): the Shepard mean over the

@@ -27,6 +27,7 @@ pub struct SceneFile {
     pub mu: Option<S<f64>>,
     pub c0: Option<S<f64>>,
     pub alpha: Option<S<f64>>,
+    pub surface_tension: Option<S<f64>>,
     pub mass: Option<S<f64>>,
     pub gravity: Option<S<[f64; 3]>>,
     pub gravity_ramp: Option<S<f64>>,
@@ -118,6 +119,8 @@ pub struct DomainFile {
     pub walls: Option<S<toml::Value>>,
     /// Likewise, `"free"` or `"no_slip"`.
     pub slip: Option<S<toml::Value>>,
+    /// A number for all sides, or a table of sides.
+    pub adhesion: Option<S<toml::Value>>,
 }
 
 /// `[hash]`.
@@ -195,6 +198,7 @@ pub struct SolidFile {
     pub scale: Option<S<ScaleFile>>,
     pub translate: Option<S<[f64; 3]>>,
     pub slip: Option<S<SlipName>>,
+    pub adhesion: Option<S<f64>>,
     pub velocity: Option<S<[f64; 3]>>,
     pub angular_velocity: Option<S<[f64; 3]>>,
     pub rotation_center: Option<S<[f64; 3]>>,

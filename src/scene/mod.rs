@@ -13,6 +13,7 @@ mod output;
 mod overrides;
 mod solids;
 mod sources;
+mod tension;
 mod validate;
 
 use std::path::Path;
@@ -29,6 +30,7 @@ use crate::sources::Emitter;
 use file::{S, SceneFile, ShapeName};
 pub use fill::InitialState;
 pub use output::{Compression, Encoding, Output, PointArray};
+pub use tension::Tension;
 use validate::Validator;
 
 /// The scene that `sparsph run` runs when given none: the course dam break.
@@ -330,6 +332,9 @@ pub struct Scene {
     /// What frames hold and how they are compressed.
     #[serde(default)]
     pub output: Output,
+    /// Surface tension and the walls' adhesion (`wcsph`).
+    #[serde(default)]
+    pub tension: Tension,
 }
 
 /// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]):

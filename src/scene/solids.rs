@@ -99,11 +99,13 @@ impl Validator<'_> {
         self.inside_domain(&label, shape.bounds(), domain, span)?;
         let motion = self.motion(&label, &f, &shape)?;
         let no_slip = matches!(f.slip.map(|s| s.into_inner()), Some(SlipName::NoSlip));
+        let adhesion = self.in_closed("adhesion", f.adhesion, 0.0, 0.0, 1.0)?;
         Ok(Solid {
             name,
             shape,
             no_slip,
             motion,
+            adhesion,
         })
     }
 

@@ -106,7 +106,7 @@ impl Validator<'_> {
     }
 
     /// The whole scene, one concern at a time.
-    pub(super) fn scene(&self, f: SceneFile, default_name: &str) -> Result<Scene, SceneError> {
+    pub(super) fn scene(&self, mut f: SceneFile, default_name: &str) -> Result<Scene, SceneError> {
         let name = self.name(f.name, default_name)?;
         let model = match f.model.as_ref().map(|m| *m.get_ref()) {
             None | Some(ModelName::Course) => Model::Course,
@@ -143,6 +143,7 @@ impl Validator<'_> {
         let frames = self.count("frames", f.frames, 120)?;
         let cadence = self.cadence(f.steps_per_frame, f.frame_interval)?;
         let domain_span = f.domain.as_ref().map(|d| d.span());
+        let adhesion = f.domain.as_mut().and_then(|d| d.get_mut().adhesion.take());
         let domain = self.domain(f.domain)?;
         let hash = self.hash(f.hash)?;
         self.check_hash_fits(&domain, domain_span, h, cell_size)?;
@@ -157,6 +158,7 @@ impl Validator<'_> {
         }
         let output = self.output(f.output)?;
         let solids = self.solids(f.solid, &domain)?;
+        let tension = self.tension(model, f.surface_tension, adhesion, &domain, &solids)?;
         let emitters = self.emitters(f.emitter, &domain, &solids, spacing)?;
         let mut bodies = Vec::new();
         let mut spans = Vec::new();
@@ -195,6 +197,7 @@ impl Validator<'_> {
             solids,
             emitters,
             output,
+            tension,
         };
         fill::check(&scene).map_err(|e| self.error(spans[e.body].clone(), e.message))?;
         Ok(scene)

@@ -30,6 +30,7 @@ use super::{Motion, Solid};
 use crate::hash::table::{CellTable, TableConfig};
 use crate::hash::{CellGeometry, morton, table_runs};
 use crate::kernel::{CourseKernel, WendlandKernel};
+use crate::tension::SurfaceTension;
 
 /// Fluid particles per parallel task of the boundary search.
 const CHUNK: usize = 512;
@@ -149,6 +150,8 @@ pub struct Boundary {
     /// Each sample's velocity (m/s); empty while every solid is static.
     velocity: Vec<Vec3>,
     no_slip: Vec<bool>,
+    /// Each solid's adhesion ([`crate::tension`]).
+    adhesion: Vec<f32>,
     /// The samples of the moving solids at time 0, for [`Boundary::move_to`]
     /// (empty when every solid is static).
     moving: Moving,
@@ -211,6 +214,7 @@ impl Boundary {
             solid: Vec::new(),
             velocity: Vec::new(),
             no_slip: solids.iter().map(|s| s.no_slip).collect(),
+            adhesion: solids.iter().map(|s| s.adhesion as f32).collect(),
             moving: Moving::default(),
             cells: Vec::new(),
             starts: Vec::new(),
@@ -463,6 +467,29 @@ impl Boundary {
                             wcsph_pair(force, d, v, rho_i, p_i, psi, no_slip)
                         }
                     };
+                }
+                Some(a)
+            },
+            |o, v| *o += v,
+        );
+    }
+
+    /// Adds the adhesion of the solids that have one
+    /// ([`SurfaceTension::pair`] weighted by the fluid particles a sample's
+    /// volume holds and its solid's adhesion).
+    pub fn add_adhesion(&self, fluid: &[DVec3], tension: &SurfaceTension, acceleration: &mut [Vec3]) {
+        if self.adhesion.iter().all(|&a| a == 0.0) {
+            return;
+        }
+        self.gather(
+            acceleration,
+            |i, list| {
+                let mut a = Vec3::ZERO;
+                for &b in list {
+                    let b = b as usize;
+                    let adhesion = self.adhesion[(self.solid[b] & !IMAGE) as usize];
+                    let weight = adhesion * tension.sample_weight(self.volume[b]);
+                    a += tension.pair((fluid[i] - self.position[b]).as_vec3(), weight);
                 }
                 Some(a)
             },

@@ -58,6 +58,10 @@ pub struct Solid {
     /// How it moves (prescribed; the fluid does not push it).
     #[serde(default)]
     pub motion: Motion,
+    /// `wcsph` with surface tension: the strength of its pull on the fluid
+    /// over the fluid's own cohesion ([`crate::tension`]); 0 for none.
+    #[serde(default)]
+    pub adhesion: f64,
 }
 
 /// A prescribed rigid motion of a solid: where the material point that

@@ -1,0 +1,205 @@
+//! Consumes a scene's surface tension and adhesion coefficients and produces
+//! the `wcsph` model's pairwise cohesion between fluid particles, the
+//! adhesion of the domain's reflecting walls and of the solids' boundary
+//! samples, and the capillary bound on the time step.
+//!
+//! The model is the pairwise force of Tartakovsky & Meakin (2005, Phys.
+//! Rev. E 72:026301; Tartakovsky & Panchenko 2016, J. Comput. Phys.
+//! 305:1119): two particles at distance `r < H` push apart with
+//! `F_ij = s f(r / H) (x_i - x_j) / r`, `f(q) = cos(3 pi q / 2)`, repulsive
+//! below `H / 3` and attractive beyond. It is antisymmetric pair by pair, so
+//! it changes the total momentum only by the rounding of the sums. Its
+//! strength `s` follows from the coefficient `sigma` (N/m) through the
+//! Kirkwood–Buff integral of a pair force over two half-spaces of particle
+//! number density `n` (Rowlinson & Widom 1982, eq. 4.16 with a uniform pair
+//! distribution): `sigma = (pi n^2 / 8) s H^5 I4`, `I4 = int_0^1 q^4 (-f(q)) dq`.
+//!
+//! A reflecting wall with adhesion `a` acts like a half-space of particles
+//! of the fluid's number density whose pair force is `a` times the fluid's:
+//! the force on a particle `z` from it, integrated over the half-space, is
+//! `(4 pi / (3 pi / 2)) a s n H^3 G(z / H)` along the wall's normal
+//! ([`wall_profile`]), and by Young and Dupré the mean-field contact angle
+//! is `cos(theta) = 2 a - 1` (work of adhesion `2 a sigma`): `a = 1`
+//! wets completely, `a = 0.5` gives 90 degrees, `a = 0` no adhesion (the
+//! wall still holds the fluid by its mirror images, [`crate::forces`]).
+//! A solid's adhesion acts from its boundary samples, each the particles of
+//! its volume; that single layer is not a half-space, so the angle on a
+//! solid grows with `a` but no angle is claimed for it.
+
+use glam::{DVec3, Vec3};
+
+use crate::scene::Plane;
+
+/// `k = 3 pi / 2`: `f(q) = cos(k q)`.
+const K: f64 = 1.5 * std::f64::consts::PI;
+
+/// `I4 = int_0^1 q^4 (-cos(k q)) dq`, the Kirkwood–Buff moment of `f`
+/// (closed form, checked by quadrature in the tests).
+pub fn moment_i4() -> f64 {
+    // int q^4 cos(kq) = [q^4 s/k + 4 q^3 c/k^2 - 12 q^2 s/k^3 - 24 q c/k^4 + 24 s/k^5]
+    // with s = sin(kq), c = cos(kq); at q = 1, sin(k) = -1, cos(k) = 0.
+    let k = K;
+    let at_one = -1.0 / k + 12.0 / k.powi(3) - 24.0 / k.powi(5);
+    -at_one
+}
+
+/// The wall's force profile `G(q)` for a particle at `q = z / H` from the
+/// wall (`0 <= q < 1`, zero beyond): `-int_q^1 u (1 + sin(k u)) du`.
+/// Negative values pull the particle towards the wall.
+pub fn wall_profile(q: f64) -> f64 {
+    if q >= 1.0 {
+        return 0.0;
+    }
+    let k = K;
+    -(1.0 - q * q) / 2.0 + 1.0 / (k * k) + (k * q).sin() / (k * k) - q * (k * q).cos() / k
+}
+
+/// One reflecting side's adhesion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct WallAdhesion {
+    plane: Plane,
+    /// `(4 / 3) a s n H^3 / m` (m/s^2): the acceleration per unit of
+    /// [`wall_profile`].
+    scale: f32,
+}
+
+/// The surface tension of a `wcsph` scene, ready for the force pass.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceTension {
+    /// `sigma` (N/m).
+    pub coefficient: f64,
+    /// `s / m` (m/s^2): a pair's acceleration at `f = 1`.
+    pair: f32,
+    /// `n`, the fluid's particle number density (1/m^3).
+    number_density: f64,
+    support: f32,
+    inverse_support: f32,
+    radius_squared: f32,
+    walls: Vec<WallAdhesion>,
+}
+
+impl SurfaceTension {
+    /// The cohesion of coefficient `sigma` (N/m) for particles of `mass`
+    /// (kg) at rest density `rest_density` (kg/m^3) and support radius
+    /// `support` (m), with adhesion `a` on each of `walls`; `None` when
+    /// `sigma` is 0.
+    pub fn new(
+        sigma: f64,
+        rest_density: f64,
+        mass: f64,
+        support: f64,
+        walls: &[(Plane, f64)],
+    ) -> Option<Self> {
+        if sigma <= 0.0 {
+            return None;
+        }
+        let n = rest_density / mass;
+        let s = 8.0 * sigma / (std::f64::consts::PI * n * n * support.powi(5) * moment_i4());
+        let pair = s / mass;
+        let walls = walls
+            .iter()
+            .filter(|(_, a)| *a > 0.0)
+            .map(|&(plane, a)| WallAdhesion {
+                plane,
+                scale: (4.0 / 3.0 * a * pair * n * support.powi(3)) as f32,
+            })
+            .collect();
+        Some(SurfaceTension {
+            coefficient: sigma,
+            pair: pair as f32,
+            number_density: n,
+            support: support as f32,
+            inverse_support: (1.0 / support) as f32,
+            radius_squared: (support * support) as f32,
+            walls,
+        })
+    }
+
+    /// The acceleration (m/s^2) of a particle from a partner at offset `d`
+    /// (`x_i - x_j`) with `weight` times the fluid's pair force; zero at
+    /// `r = 0` and beyond `H`. `pair(-d) == -pair(d)` bit for bit.
+    #[inline]
+    pub fn pair(&self, d: Vec3, weight: f32) -> Vec3 {
+        let r2 = d.length_squared();
+        if r2 == 0.0 || r2 >= self.radius_squared {
+            return Vec3::ZERO;
+        }
+        let r = r2.sqrt();
+        let q = r * self.inverse_support;
+        let f = (std::f32::consts::FRAC_PI_2 * 3.0 * q).cos();
+        (weight * self.pair * f / r) * d
+    }
+
+    /// The particles a boundary sample of volume `volume` (m^3) stands for:
+    /// the weight of its [`SurfaceTension::pair`].
+    pub fn sample_weight(&self, volume: f32) -> f32 {
+        (self.number_density * volume as f64) as f32
+    }
+
+    /// The adhesion acceleration (m/s^2) of the walls near `x`.
+    #[inline]
+    pub fn walls(&self, x: DVec3) -> Vec3 {
+        let mut a = Vec3::ZERO;
+        for w in &self.walls {
+            let z = w.plane.distance(x) as f32;
+            if z < self.support {
+                let g = wall_profile((z * self.inverse_support) as f64) as f32;
+                a[w.plane.axis] += w.scale * g * w.plane.inward as f32;
+            }
+        }
+        a
+    }
+
+    /// The support radius `H` (m) of the pair force.
+    pub fn support(&self) -> f64 {
+        self.support as f64
+    }
+
+    /// Brackbill et al. (1992, J. Comput. Phys. 100:335, eq. 61): a
+    /// capillary wave shorter than the resolution must not outrun the step,
+    /// `dt <= sqrt(rho h^3 / (2 pi sigma))`, `h` the smoothing length
+    /// `H / 2` (the lattice spacing of the fill), taken as it stands.
+    pub fn capillary_step(&self, rest_density: f64) -> f64 {
+        let h = 0.5 * self.support as f64;
+        (rest_density * h * h * h / (2.0 * std::f64::consts::PI * self.coefficient)).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The midpoint rule with `n` intervals.
+    fn quadrature(f: impl Fn(f64) -> f64, lo: f64, hi: f64, n: usize) -> f64 {
+        let w = (hi - lo) / n as f64;
+        (0..n).map(|i| f(lo + (i as f64 + 0.5) * w) * w).sum()
+    }
+
+    #[test]
+    fn the_kirkwood_buff_moment_matches_quadrature() {
+        let q = quadrature(|q| -q.powi(4) * (K * q).cos(), 0.0, 1.0, 200_000);
+        assert!((moment_i4() - q).abs() < 1e-9, "{} vs {q}", moment_i4());
+    }
+
+    /// `(4 / 3) G(q)` is the half-space integral of the pair force's normal
+    /// part, `2 pi int_q^1 d int_d^1 f(r) dr dd` (in units of `H`): checked
+    /// against that double quadrature.
+    #[test]
+    fn the_wall_profile_is_the_half_space_integral_of_the_pair_force() {
+        for q in [0.0, 0.1, 0.25, 0.5, 0.8, 0.99] {
+            let inner = |d: f64| quadrature(|r| (K * r).cos(), d, 1.0, 2_000);
+            let direct = 2.0 * std::f64::consts::PI * quadrature(|d| d * inner(d), q, 1.0, 2_000);
+            let g = wall_profile(q) * 4.0 / 3.0;
+            assert!((g - direct).abs() < 1e-5, "q = {q}: {g} vs {direct}");
+        }
+    }
+
+    #[test]
+    fn the_pair_force_is_antisymmetric_bit_for_bit() {
+        let t = SurfaceTension::new(0.0728, 1000.0, 1e-6, 0.002, &[]).unwrap();
+        let d = Vec3::new(3.1e-4, -7.7e-4, 1.3e-4);
+        assert_eq!(t.pair(d, 1.0), -t.pair(-d, 1.0));
+        assert_eq!(t.pair(Vec3::ZERO, 1.0), Vec3::ZERO);
+        assert_eq!(t.pair(Vec3::new(0.002, 0.0, 0.0), 1.0), Vec3::ZERO);
+    }
+}
