@@ -999,6 +999,11 @@ impl Simulation {
         rho.par_iter().map(|&r| self.physics.pressure(r)).collect()
     }
 
+    /// The cohesion of a `wcsph` scene with surface tension.
+    pub fn tension(&self) -> Option<&SurfaceTension> {
+        self.tension.as_ref()
+    }
+
     /// The solids' boundary samples, when the scene has solids.
     pub fn boundary(&self) -> Option<&Boundary> {
         self.boundary.as_ref()

@@ -5,6 +5,131 @@
 
 use glam::{DMat3, DVec3};
 
+use crate::scene::Scene;
+use crate::sim::Simulation;
+
+/// Water's surface tension (N/m) and density (kg/m^3), the validation's fluid.
+pub const WATER_SIGMA: f64 = 0.0728;
+/// Water's density (kg/m^3).
+pub const WATER_RHO: f64 = 1000.0;
+
+/// A `wcsph` scene of water with surface tension in a box of half-width
+/// `half` (m) around the origin: `top` holds further top-level keys
+/// (gravity), `domain` the `[domain]` keys besides its corners (walls,
+/// adhesion), `body` the `[[body]]` tables. The speed of sound is ten times
+/// that of a pressure wave of the cohesion's bulk pressure (about
+/// `3.5 sigma / spacing`), so the fluid compresses by about 1 %.
+///
+/// `alpha` is Monaghan's viscosity: 0.5 damps the settling of a static
+/// drop; an oscillation needs a small one (its kinematic viscosity is about
+/// `alpha c0 h / 8`).
+pub fn drop_scene(
+    spacing: f64,
+    half: f64,
+    alpha: f64,
+    top: &str,
+    domain: &str,
+    body: &str,
+) -> Scene {
+    let c0 = 10.0 * (3.5 * WATER_SIGMA / (WATER_RHO * spacing)).sqrt();
+    let text = format!(
+        r#"
+model = "wcsph"
+spacing = {spacing}
+lattice = "staggered"
+dt = "auto"
+c0 = {c0}
+alpha = {alpha}
+surface_tension = {WATER_SIGMA}
+{top}
+[domain]
+min = [{lo}, {lo}, {lo}]
+max = [{half}, {half}, {half}]
+{domain}
+{body}
+"#,
+        lo = -half,
+    );
+    // The only varying parts are numbers this module writes.
+    Scene::parse(&text, "droplet validation", "droplet", &[]).expect("a valid drop scene")
+}
+
+/// A sphere of fluid of `radius` (m) centred at `center`.
+fn sphere(center: DVec3, radius: f64) -> String {
+    format!(
+        "[[body]]\nshape = \"sphere\"\ncenter = [{}, {}, {}]\nradius = {radius}",
+        center.x, center.y, center.z
+    )
+}
+
+/// No gravity.
+const ZERO_G: &str = "gravity = [0.0, 0.0, 0.0]";
+/// Every side open.
+const OPEN: &str = "walls = \"open\"";
+
+/// Advances `sim` to time `t` (s) and refreshes its densities.
+fn advance(sim: &mut Simulation, t: f64) {
+    while sim.time() < t {
+        sim.step_until(t);
+    }
+    sim.refresh_density();
+}
+
+/// The capillary time `sqrt(rho R^3 / sigma)` of a drop of radius `r` (s).
+pub fn capillary_time(r: f64) -> f64 {
+    (WATER_RHO * r.powi(3) / WATER_SIGMA).sqrt()
+}
+
+/// Laplace's law, measured.
+#[derive(Clone, Copy, Debug)]
+pub struct Laplace {
+    /// Particles in the drop.
+    pub particles: usize,
+    /// Radius of the sphere of the drop's volume (m).
+    pub radius: f64,
+    /// `2 sigma / R` (Pa).
+    pub expected: f64,
+    /// The core's pressure over the last third of the run, minus the
+    /// cohesion's bulk pressure (Pa).
+    pub measured: f64,
+    /// The cohesion's bulk pressure `P_c` (Pa).
+    pub cohesion_pressure: f64,
+}
+
+/// A drop of `radius` (m) at `spacing`, at rest without gravity, relaxed
+/// for `settle` capillary times: the pressure inside it within half its
+/// radius, averaged over the last third of the run, against `2 sigma / R`.
+pub fn laplace(radius: f64, spacing: f64, settle: f64) -> Laplace {
+    let scene = drop_scene(
+        spacing,
+        3.0 * radius,
+        0.5,
+        ZERO_G,
+        OPEN,
+        &sphere(DVec3::ZERO, radius),
+    );
+    let mut sim = Simulation::new(&scene);
+    let n = sim.particles().len();
+    let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
+    let until = settle * capillary_time(r);
+    let cohesion = sim.tension().map_or(0.0, |t| t.cohesion_pressure());
+    let samples = 30;
+    let mut sum = 0.0;
+    for k in 0..=samples {
+        let t = until * (2.0 + k as f64 / samples as f64) / 3.0;
+        advance(&mut sim, t);
+        let p = sim.pressures();
+        sum += core_pressure(&sim.particles().position, &p, 0.5 * r);
+    }
+    Laplace {
+        particles: n,
+        radius: r,
+        expected: 2.0 * WATER_SIGMA / r,
+        measured: sum / (samples + 1) as f64 - cohesion,
+        cohesion_pressure: cohesion,
+    }
+}
+
 /// The radius of the sphere of the drop's volume: `count` particles of
 /// `volume` each (m^3).
 pub fn equivalent_radius(count: usize, volume: f64) -> f64 {
@@ -93,7 +218,231 @@ fn symmetric_eigen(m: DMat3) -> ([f64; 3], DMat3) {
     order.sort_by(|&i, &j| a[i][i].total_cmp(&a[j][j]));
     let vecs = DMat3::from_cols_array_2d(&v).transpose();
     let cols = order.map(|i| vecs.col(i));
-    (order.map(|i| a[i][i]), DMat3::from_cols(cols[0], cols[1], cols[2]))
+    (
+        order.map(|i| a[i][i]),
+        DMat3::from_cols(cols[0], cols[1], cols[2]),
+    )
+}
+
+/// Rayleigh's oscillating drop, measured.
+#[derive(Clone, Copy, Debug)]
+pub struct Oscillation {
+    /// Particles in the drop.
+    pub particles: usize,
+    /// Radius of the sphere of the drop's volume (m).
+    pub radius: f64,
+    /// Rayleigh (1879): `2 pi sqrt(rho R^3 / (8 sigma))` (s).
+    pub expected: f64,
+    /// The mean period between the measured zero crossings of the mode-2
+    /// moment `<z^2> - (<x^2> + <y^2>) / 2` (s); NaN with fewer than two.
+    pub measured: f64,
+    /// The largest relative deformation reached, `(a_max - a_min) / R`.
+    pub amplitude: f64,
+}
+
+/// A drop of `radius` (m) at `spacing` given the mode-2 potential flow
+/// `v = A (-x, -y, 2 z)`, `A = epsilon omega / 2` (a surface displacement
+/// of `epsilon P2` at Rayleigh's frequency `omega`), followed for
+/// `periods` of Rayleigh's period.
+pub fn rayleigh(radius: f64, spacing: f64, epsilon: f64, periods: f64) -> Oscillation {
+    let scene = drop_scene(
+        spacing,
+        3.0 * radius,
+        0.02,
+        ZERO_G,
+        OPEN,
+        &sphere(DVec3::ZERO, radius),
+    );
+    let mut sim = Simulation::new(&scene);
+    let n = sim.particles().len();
+    let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
+    let expected =
+        2.0 * std::f64::consts::PI * (WATER_RHO * r.powi(3) / (8.0 * WATER_SIGMA)).sqrt();
+    let a = epsilon * (2.0 * std::f64::consts::PI / expected) / 2.0;
+    let p = sim.particles_mut();
+    for (v, x) in p.velocity.iter_mut().zip(&p.position) {
+        *v = (a * DVec3::new(-x.x, -x.y, 2.0 * x.z)).as_vec3();
+    }
+    let samples = (periods * 60.0).ceil() as usize;
+    let mut moment = Vec::with_capacity(samples + 1);
+    let mut extent = (f64::INFINITY, 0.0f64);
+    for k in 0..=samples {
+        let t = periods * expected * k as f64 / samples as f64;
+        advance(&mut sim, t);
+        let pos = &sim.particles().position;
+        let c = centre(pos);
+        let m = pos.iter().fold(0.0, |m, x| {
+            let d = *x - c;
+            m + d.z * d.z - 0.5 * (d.x * d.x + d.y * d.y)
+        });
+        moment.push((t, m / pos.len() as f64));
+        let (radii, _) = principal_radii(pos);
+        extent = (extent.0.min(radii[0]), extent.1.max(radii[2]));
+    }
+    Oscillation {
+        particles: n,
+        radius: r,
+        expected,
+        measured: crossing_period(&moment),
+        amplitude: (extent.1 - extent.0) / r,
+    }
+}
+
+/// Twice the mean interval between the zero crossings of `series` (time,
+/// value), each crossing found by linear interpolation; NaN with fewer
+/// than two crossings.
+fn crossing_period(series: &[(f64, f64)]) -> f64 {
+    let crossings: Vec<f64> = series
+        .windows(2)
+        .filter(|w| (w[0].1 < 0.0) != (w[1].1 < 0.0) && w[0].1 != 0.0)
+        .map(|w| w[0].0 + (w[1].0 - w[0].0) * w[0].1 / (w[0].1 - w[1].1))
+        .collect();
+    if crossings.len() < 2 {
+        return f64::NAN;
+    }
+    2.0 * (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64
+}
+
+/// The 26 directions of a cube's faces, edges and corners.
+fn directions() -> impl Iterator<Item = DVec3> {
+    (0..27)
+        .map(|i| {
+            DVec3::new(
+                (i % 3) as f64 - 1.0,
+                ((i / 3) % 3) as f64 - 1.0,
+                (i / 9) as f64 - 1.0,
+            )
+        })
+        .filter(|d| *d != DVec3::ZERO)
+        .map(|d| d.normalize())
+}
+
+/// The smallest over the largest extent of `positions` from their centre
+/// along the 26 directions of a cube's faces, edges and corners: 1 for a
+/// sphere, `1 / sqrt(3)` for a cube. (The principal radii cannot tell a
+/// cube from a sphere: both have isotropic second moments.)
+pub fn extent_ratio(positions: &[DVec3]) -> f64 {
+    let c = centre(positions);
+    let extents: Vec<f64> = directions()
+        .map(|d| {
+            positions
+                .iter()
+                .map(|x| (*x - c).dot(d))
+                .fold(f64::MIN, f64::max)
+        })
+        .collect();
+    let (lo, hi) = extents
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &e| (lo.min(e), hi.max(e)));
+    lo / hi
+}
+
+/// A cube relaxing into a sphere, measured.
+#[derive(Clone, Copy, Debug)]
+pub struct Relaxation {
+    /// Particles in the cube.
+    pub particles: usize,
+    /// [`extent_ratio`] at the start and at the end.
+    pub start: f64,
+    /// [`extent_ratio`] at the end.
+    pub end: f64,
+    /// Smallest over largest principal radius at the end.
+    pub principal: f64,
+    /// Particles farther than one support radius from every other at the
+    /// end (lost from the drop), and particles gone through the sides.
+    pub lost: usize,
+    /// `|sum m v|` at the end over `sum m |v|` (the drop starts at rest,
+    /// without gravity or walls: only the rounding of the sums moves it).
+    pub momentum: f64,
+}
+
+/// A cube of `side` (m) at `spacing` without gravity, followed for `times`
+/// capillary times of the equal-volume sphere.
+pub fn relax_cube(side: f64, spacing: f64, times: f64) -> Relaxation {
+    let h = 0.5 * side;
+    let body = format!(
+        "[[body]]\nshape = \"box\"\nmin = [{}, {}, {}]\nmax = [{h}, {h}, {h}]",
+        -h, -h, -h
+    );
+    let scene = drop_scene(spacing, 2.0 * side, 0.5, ZERO_G, OPEN, &body);
+    let mut sim = Simulation::new(&scene);
+    let n = sim.particles().len();
+    let start = extent_ratio(&sim.particles().position);
+    let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
+    advance(&mut sim, times * capillary_time(r));
+    let p = sim.particles();
+    let alone = super::in_body(&p.position, scene.support_radius, 1)
+        .iter()
+        .filter(|&&b| !b)
+        .count();
+    let (radii, _) = principal_radii(&p.position);
+    let m = sim.mass() as f64;
+    let total: DVec3 = p.velocity.iter().map(|v| v.as_dvec3() * m).sum();
+    let scale: f64 = p.velocity.iter().map(|v| v.length() as f64 * m).sum();
+    Relaxation {
+        particles: n,
+        start,
+        end: extent_ratio(&p.position),
+        principal: radii[0] / radii[2],
+        lost: alone + (n - p.len()),
+        momentum: total.length() / scale.max(f64::MIN_POSITIVE),
+    }
+}
+
+/// A drop resting on a wall, measured.
+#[derive(Clone, Copy, Debug)]
+pub struct Wetting {
+    /// The floor's adhesion.
+    pub adhesion: f64,
+    /// The model's mean-field angle `acos(2 a - 1)` (degrees).
+    pub claimed: f64,
+    /// The angle of the spherical cap of the drop's volume and height
+    /// ([`cap_contact_angle`]), averaged over the last third of the run
+    /// (degrees).
+    pub measured: f64,
+    /// Particles in the drop.
+    pub particles: usize,
+}
+
+/// A drop of `radius` (m) at `spacing` placed two spacings above a floor
+/// (`y = -3 radius`) of `adhesion`, with a weak gravity of 0.5 m/s^2 (Bond
+/// number `rho g R^2 / sigma` of 0.1 at 4 mm) that brings it down, then
+/// left for `times` capillary times.
+pub fn wetting(radius: f64, spacing: f64, adhesion: f64, times: f64) -> Wetting {
+    let half = 3.0 * radius;
+    let floor = -half;
+    let center = DVec3::new(0.0, floor + radius + 2.0 * spacing, 0.0);
+    let domain = format!(
+        "walls = {{ default = \"open\", y_min = \"reflect\" }}\nadhesion = {{ y_min = {adhesion} }}"
+    );
+    let scene = drop_scene(
+        spacing,
+        half,
+        0.5,
+        "gravity = [0.0, -0.5, 0.0]",
+        &domain,
+        &sphere(center, radius),
+    );
+    let mut sim = Simulation::new(&scene);
+    let n = sim.particles().len();
+    let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
+    let until = times * capillary_time(r);
+    let samples = 20;
+    let mut sum = 0.0;
+    for k in 0..=samples {
+        advance(&mut sim, until * (2.0 + k as f64 / samples as f64) / 3.0);
+        let p = sim.particles();
+        let m = sim.mass() as f64;
+        let volume: f64 = p.density.iter().map(|&rho| m / rho as f64).sum();
+        let height = height_above(&p.position, 1, floor, spacing);
+        sum += cap_contact_angle(volume, height);
+    }
+    Wetting {
+        adhesion,
+        claimed: (2.0 * adhesion - 1.0).clamp(-1.0, 1.0).acos().to_degrees(),
+        measured: sum / (samples + 1) as f64,
+        particles: n,
+    }
 }
 
 /// The contact angle (degrees) of a drop of volume `volume` (m^3) resting

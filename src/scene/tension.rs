@@ -7,7 +7,7 @@ use std::ops::Range;
 
 use super::file::S;
 use super::validate::Validator;
-use super::{Domain, Model, Num, Wall};
+use super::{Domain, Model, Num, TimeStep, Wall};
 use crate::error::SceneError;
 use crate::solids::Solid;
 
@@ -32,8 +32,8 @@ impl Validator<'_> {
         model: Model,
         surface_tension: Option<S<f64>>,
         adhesion: Option<S<toml::Value>>,
-        domain: &Domain,
-        solids: &[Solid],
+        (domain, solids): (&Domain, &[Solid]),
+        (rho0, h, time_step): (f64, f64, TimeStep),
     ) -> Result<Tension, SceneError> {
         let span = surface_tension.as_ref().map(|s| s.span());
         let sigma = self.in_closed("surface_tension", surface_tension, 0.0, 0.0, f64::MAX)?;
@@ -45,11 +45,27 @@ impl Validator<'_> {
                     .into(),
             ));
         }
+        if let (TimeStep::Fixed(dt), true) = (time_step, sigma > 0.0) {
+            let limit = crate::tension::capillary_limit(rho0, 0.5 * h, sigma);
+            if dt > limit {
+                return Err(self.error(
+                    span.clone().unwrap_or_default(),
+                    format!(
+                        "`dt` = {} s exceeds the capillary limit sqrt(rho0 (h/2)^3 / (2 pi \
+                         surface_tension)) = {} s (Brackbill et al. 1992): set a smaller `dt` or \
+                         `dt = \"auto\"`",
+                        Num(dt),
+                        Num(limit)
+                    ),
+                ));
+            }
+        }
         let wall_adhesion = match adhesion {
             None => [0.0; 6],
             Some(a) => self.wall_adhesion(a, domain)?,
         };
-        let adhering = wall_adhesion.iter().any(|&a| a > 0.0) || solids.iter().any(|s| s.adhesion > 0.0);
+        let adhering =
+            wall_adhesion.iter().any(|&a| a > 0.0) || solids.iter().any(|s| s.adhesion > 0.0);
         if adhering && sigma == 0.0 {
             return Err(self.source.general(
                 "adhesion scales the fluid's cohesion, so it needs `surface_tension` > 0 (N/m; \
@@ -70,7 +86,10 @@ impl Validator<'_> {
         let mut sides = [0.0; 6];
         let explicit = match a.get_ref() {
             toml::Value::Table(t) => {
-                if let Some(bad) = t.keys().find(|k| *k != "default" && !SIDES.contains(&k.as_str())) {
+                if let Some(bad) = t
+                    .keys()
+                    .find(|k| *k != "default" && !SIDES.contains(&k.as_str()))
+                {
                     return Err(self.error(
                         span,
                         format!(
@@ -106,7 +125,9 @@ impl Validator<'_> {
                 [false; 6]
             }
         };
-        if let Some(w) = (0..6).find(|&w| explicit[w] && domain.walls[w] == Wall::Open && sides[w] > 0.0) {
+        if let Some(w) =
+            (0..6).find(|&w| explicit[w] && domain.walls[w] == Wall::Open && sides[w] > 0.0)
+        {
             return Err(self.error(
                 span,
                 format!(

@@ -158,7 +158,13 @@ impl Validator<'_> {
         }
         let output = self.output(f.output)?;
         let solids = self.solids(f.solid, &domain)?;
-        let tension = self.tension(model, f.surface_tension, adhesion, &domain, &solids)?;
+        let tension = self.tension(
+            model,
+            f.surface_tension,
+            adhesion,
+            (&domain, &solids),
+            (rho0, h, time_step),
+        )?;
         let emitters = self.emitters(f.emitter, &domain, &solids, spacing)?;
         let mut bodies = Vec::new();
         let mut spans = Vec::new();

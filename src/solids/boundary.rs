@@ -477,7 +477,12 @@ impl Boundary {
     /// Adds the adhesion of the solids that have one
     /// ([`SurfaceTension::pair`] weighted by the fluid particles a sample's
     /// volume holds and its solid's adhesion).
-    pub fn add_adhesion(&self, fluid: &[DVec3], tension: &SurfaceTension, acceleration: &mut [Vec3]) {
+    pub fn add_adhesion(
+        &self,
+        fluid: &[DVec3],
+        tension: &SurfaceTension,
+        acceleration: &mut [Vec3],
+    ) {
         if self.adhesion.iter().all(|&a| a == 0.0) {
             return;
         }

@@ -43,6 +43,14 @@ pub fn moment_i4() -> f64 {
     -at_one
 }
 
+/// `I3 = int_0^1 q^3 (-cos(k q)) dq`, the virial moment of `f`.
+pub fn moment_i3() -> f64 {
+    // int q^3 cos(kq) = [q^3 s/k + 3 q^2 c/k^2 - 6 q s/k^3 - 6 c/k^4]; at q = 1
+    // it is -1/k + 6/k^3, at q = 0 it is -6/k^4.
+    let k = K;
+    -((-1.0 / k + 6.0 / k.powi(3)) - (-6.0 / k.powi(4)))
+}
+
 /// The wall's force profile `G(q)` for a particle at `q = z / H` from the
 /// wall (`0 <= q < 1`, zero beyond): `-int_q^1 u (1 + sin(k u)) du`.
 /// Negative values pull the particle towards the wall.
@@ -52,6 +60,36 @@ pub fn wall_profile(q: f64) -> f64 {
     }
     let k = K;
     -(1.0 - q * q) / 2.0 + 1.0 / (k * k) + (k * q).sin() / (k * k) - q * (k * q).cos() / k
+}
+
+/// `cos(3 pi q / 2)` for `0 <= q <= 1` as the degree-10 Chebyshev
+/// interpolant in `t = 2 q - 1` (largest error 2.1e-7, the rounding of an
+/// `f32` near 1): the pair loop's `cosf` call cost 10x the rest of the
+/// force stage (`sparsph bench step`, 7 208 particles: 20.9 ms against
+/// 1.9 ms without surface tension).
+#[inline]
+fn profile(q: f32) -> f32 {
+    const C: [f32; 11] = [
+        -7.071_067_6e-1,
+        -1.666_079,
+        1.962_804_2,
+        1.541_541_1,
+        -9.080_517e-1,
+        -4.276_760_1e-1,
+        1.679_732_3e-1,
+        5.600_645e-2,
+        -1.652_412e-2,
+        -3.792_797_4e-3,
+        9.052_006e-4,
+    ];
+    let t = 2.0 * q - 1.0;
+    C.iter().rev().fold(0.0, |acc, &c| acc * t + c)
+}
+
+/// Brackbill's capillary bound `sqrt(rho h^3 / (2 pi sigma))` (s) for
+/// density `rho` (kg/m^3), smoothing length `h` (m) and `sigma` (N/m).
+pub fn capillary_limit(rho: f64, h: f64, sigma: f64) -> f64 {
+    (rho * h * h * h / (2.0 * std::f64::consts::PI * sigma)).sqrt()
 }
 
 /// One reflecting side's adhesion.
@@ -68,6 +106,8 @@ struct WallAdhesion {
 pub struct SurfaceTension {
     /// `sigma` (N/m).
     pub coefficient: f64,
+    /// `s` (N): a pair's force at `f = 1`.
+    strength: f64,
     /// `s / m` (m/s^2): a pair's acceleration at `f = 1`.
     pair: f32,
     /// `n`, the fluid's particle number density (1/m^3).
@@ -106,6 +146,7 @@ impl SurfaceTension {
             .collect();
         Some(SurfaceTension {
             coefficient: sigma,
+            strength: s,
             pair: pair as f32,
             number_density: n,
             support: support as f32,
@@ -125,8 +166,7 @@ impl SurfaceTension {
             return Vec3::ZERO;
         }
         let r = r2.sqrt();
-        let q = r * self.inverse_support;
-        let f = (std::f32::consts::FRAC_PI_2 * 3.0 * q).cos();
+        let f = profile(r * self.inverse_support);
         (weight * self.pair * f / r) * d
     }
 
@@ -150,6 +190,18 @@ impl SurfaceTension {
         a
     }
 
+    /// The pressure (Pa) with which the cohesion squeezes the bulk of the
+    /// fluid, the virial of its pairs over a uniform fluid (Irving &
+    /// Kirkwood 1950): `P_c = (2 pi n^2 / 3) s H^4 I3`. The fluid under a
+    /// flat free surface holds this pressure in its equation of state, so a
+    /// pressure relative to the free surface (Laplace's jump) is the equation
+    /// of state's pressure minus `P_c`.
+    pub fn cohesion_pressure(&self) -> f64 {
+        let n = self.number_density;
+        let h = self.support as f64;
+        2.0 * std::f64::consts::PI / 3.0 * n * n * self.strength * h.powi(4) * moment_i3()
+    }
+
     /// The support radius `H` (m) of the pair force.
     pub fn support(&self) -> f64 {
         self.support as f64
@@ -160,8 +212,7 @@ impl SurfaceTension {
     /// `dt <= sqrt(rho h^3 / (2 pi sigma))`, `h` the smoothing length
     /// `H / 2` (the lattice spacing of the fill), taken as it stands.
     pub fn capillary_step(&self, rest_density: f64) -> f64 {
-        let h = 0.5 * self.support as f64;
-        (rest_density * h * h * h / (2.0 * std::f64::consts::PI * self.coefficient)).sqrt()
+        capillary_limit(rest_density, 0.5 * self.support as f64, self.coefficient)
     }
 }
 
@@ -192,6 +243,21 @@ mod tests {
             let g = wall_profile(q) * 4.0 / 3.0;
             assert!((g - direct).abs() < 1e-5, "q = {q}: {g} vs {direct}");
         }
+    }
+
+    #[test]
+    fn the_profile_polynomial_is_the_cosine_to_f32_rounding() {
+        for i in 0..=1000 {
+            let q = i as f32 / 1000.0;
+            let exact = (K * q as f64).cos();
+            assert!((profile(q) as f64 - exact).abs() < 5e-7, "q = {q}");
+        }
+    }
+
+    #[test]
+    fn the_virial_moment_matches_quadrature() {
+        let q = quadrature(|q| -q.powi(3) * (K * q).cos(), 0.0, 1.0, 200_000);
+        assert!((moment_i3() - q).abs() < 1e-9, "{} vs {q}", moment_i3());
     }
 
     #[test]

@@ -617,3 +617,50 @@ fn a_file_named_like_a_built_in_scene_is_taken_and_the_run_says_so() {
         "the built-in scene ran"
     );
 }
+
+/// `GOOD` as a `wcsph` scene with the given top-level and `[domain]` lines.
+fn good_wcsph(top: &str, domain: &str) -> String {
+    good_with(
+        "h = 0.05\n",
+        &format!("h = 0.05\nmodel = \"wcsph\"\n{top}\n"),
+    )
+    .replacen("[domain]\n", &format!("[domain]\n{domain}\n"), 1)
+}
+
+#[test]
+fn bad_surface_tension_and_adhesion_are_refused_naming_key_and_rule() {
+    let negative = good_wcsph("surface_tension = -0.07", "");
+    assert_scene_refused(
+        &negative,
+        &["`surface_tension`", ">= 0"],
+        Some("surface_tension"),
+    );
+    let course = good_with("h = 0.05\n", "h = 0.05\nsurface_tension = 0.0728\n");
+    assert_scene_refused(
+        &course,
+        &["`surface_tension`", "wcsph"],
+        Some("surface_tension"),
+    );
+    let adhesion = good_wcsph("surface_tension = 0.0728", "adhesion = -0.5");
+    assert_scene_refused(
+        &adhesion,
+        &["`domain.adhesion`", "[0, 1]"],
+        Some("adhesion"),
+    );
+    let open = good_wcsph(
+        "surface_tension = 0.0728",
+        "walls = { default = \"reflect\", y_max = \"open\" }\nadhesion = { y_max = 0.5 }",
+    );
+    assert_scene_refused(
+        &open,
+        &["`domain.adhesion.y_max`", "open"],
+        Some("adhesion"),
+    );
+    let without = good_wcsph("", "adhesion = 0.5");
+    assert_scene_refused(&without, &["adhesion", "`surface_tension`"], None);
+    let solid = good_wcsph("surface_tension = 0.0728", "")
+        + "[[solid]]\nshape = \"sphere\"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\nadhesion = 1.5\n";
+    assert_scene_refused(&solid, &["`adhesion`", "[0, 1]"], Some("adhesion = 1.5"));
+    let fast = good_wcsph("surface_tension = 100.0", "").replacen("dt = 1e-4", "dt = 1e-2", 1);
+    assert_scene_refused(&fast, &["`dt`", "capillary"], Some("surface_tension"));
+}

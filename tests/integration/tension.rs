@@ -1,78 +1,58 @@
-//! Consumes drops with surface tension and produces checks of the cohesion
-//! against analytic results: Laplace's pressure, a cube relaxing to a
-//! sphere, Rayleigh's oscillation period, contact angles against adhesion,
-//! conserved momentum; and the refusals of bad surface tension input.
+//! Consumes drops of water with surface tension and produces checks of the
+//! cohesion against analytic results at a coarse resolution: Laplace's
+//! pressure jump, total momentum kept to round-off, and contact angles
+//! that fall as the floor's adhesion rises (the full-resolution figures
+//! come from `cargo run --release -p sparsph-tools --bin tension`).
 
-use sparsph::Simulation;
 use sparsph::measure::droplet;
-use sparsph::scene::Scene;
 
-const SIGMA: f64 = 0.0728;
-const RHO0: f64 = 1000.0;
+const SPACING: f64 = 0.001;
 
-/// A `wcsph` drop of radius `radius` (m) at spacing `spacing` without
-/// gravity, in a closed box far larger than it.
-fn free_drop(radius: f64, spacing: f64, extra: &str) -> Scene {
-    let side = 4.0 * radius;
-    let text = format!(
-        r#"
-model = "wcsph"
-spacing = {spacing}
-lattice = "staggered"
-dt = "auto"
-c0 = 5.0
-alpha = 0.5
-gravity = [0.0, 0.0, 0.0]
-surface_tension = {SIGMA}
-frames = 2
-frame_interval = 0.1
-{extra}
-[domain]
-min = [{lo}, {lo}, {lo}]
-max = [{side}, {side}, {side}]
-walls = "open"
-[[body]]
-shape = "sphere"
-center = [0.0, 0.0, 0.0]
-radius = {radius}
-"#,
-        lo = -side
-    );
-    Scene::parse(&text, "drop.toml", "drop", &[]).unwrap()
+/// A drop of 8 spacings' radius (2 176 particles) relaxed for 8 capillary
+/// times: the core's pressure over the cohesion's bulk pressure is
+/// `2 sigma / R` within 10 % (0.95 measured; 0.90 when averaged after 4
+/// capillary times instead of 8).
+#[test]
+fn a_drop_at_rest_holds_laplaces_pressure_jump() {
+    let l = droplet::laplace(8.0 * SPACING, SPACING, 8.0);
+    let ratio = l.measured / l.expected;
+    eprintln!("Laplace, R = 8 spacings: {l:?}, ratio {ratio:.3}");
+    assert!((ratio - 1.0).abs() < 0.10, "{l:?}: ratio {ratio}");
 }
 
+/// A cube of 1 000 particles without gravity or walls, pulled by its
+/// surface for one capillary time: every pair force is antisymmetric, so
+/// the total momentum stays at the rounding of the sums, and no particle
+/// leaves the drop.
 #[test]
-#[ignore]
-fn laplace_probe() {
-    for (radius, until) in [(0.004, 0.3), (0.008, 0.6), (0.016, 0.6)] {
-        let spacing = 0.001;
-        let scene = free_drop(radius, spacing, "");
-        let mut sim = Simulation::new(&scene);
-        let n = sim.particles().len();
-        let volume = n as f64 * sim.mass() as f64 / RHO0;
-        let r_eq = droplet::equivalent_radius(n, sim.mass() as f64 / RHO0);
-        let mut t = 0.0;
-        while t < until {
-            t += 0.05;
-            while sim.time() < t {
-                sim.step_until(t);
-            }
-            sim.refresh_density();
-            let p = sim.pressures();
-            let core = droplet::core_pressure(&sim.particles().position, &p, 0.5 * r_eq);
-            let pos = &sim.particles().position;
-            let c = droplet::centre(pos);
-            let rms = (pos.iter().map(|x| x.distance_squared(c)).sum::<f64>() / pos.len() as f64).sqrt();
-            let rho_max = sim.particles().density.iter().cloned().fold(0.0f32, f32::max);
-            println!(
-                "R {radius} t {t:.2} n {} steps {} rms/Req {:.4} rho_max {rho_max:.1} core p {core:.3} laplace {:.3} ratio {:.3} sph {:.4} vmax {:.4}",
-                sim.particles().len(), sim.steps(), rms / r_eq,
-                2.0 * SIGMA / r_eq,
-                core / (2.0 * SIGMA / r_eq),
-                droplet::sphericity(&sim.particles().position),
-                sim.max_speed()
-            );
-        }
-        let _ = volume;
-    }
+fn surface_tension_keeps_total_momentum_to_round_off() {
+    let c = droplet::relax_cube(10.0 * SPACING, SPACING, 1.0);
+    eprintln!("cube: {c:?}");
+    assert!(c.momentum < 1e-5, "{c:?}");
+    assert_eq!(c.lost, 0, "{c:?}");
+    assert!(c.end > c.start, "the corners round off: {c:?}");
+}
+
+/// A drop of 5 spacings' radius on a floor of adhesion 0.2, 0.5 and 0.8:
+/// the contact angle falls with the adhesion, and the least-wetting floor
+/// lies within 10 degrees of the model's mean-field angle (128.3 against
+/// 126.9 measured; the two others sit 17 degrees above theirs at this
+/// resolution).
+#[test]
+fn the_contact_angle_falls_as_the_floors_adhesion_rises() {
+    let angles: Vec<droplet::Wetting> = [0.2, 0.5, 0.8]
+        .iter()
+        .map(|&a| droplet::wetting(5.0 * SPACING, SPACING, a, 5.0))
+        .collect();
+    eprintln!("wetting: {angles:?}");
+    assert!(
+        angles
+            .windows(2)
+            .all(|w| w[1].measured < w[0].measured - 10.0),
+        "{angles:?}"
+    );
+    assert!(
+        (angles[0].measured - angles[0].claimed).abs() < 10.0,
+        "{angles:?}"
+    );
 }
