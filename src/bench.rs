@@ -11,7 +11,7 @@ use glam::DVec3;
 
 use crate::error::{Error, Result};
 use crate::hash::table::TableConfig;
-use crate::hash::{CellGeometry, CellSize, SpatialHash};
+use crate::hash::{CellGeometry, CellSize, KeyWidth, SpatialHash};
 use crate::io::checkpoint;
 use crate::io::vtk::{Frame, FrameData, read_vtu, write_vtu};
 use crate::neighbors::NeighborLists;
@@ -27,6 +27,8 @@ pub struct StepReport {
     pub scene: String,
     /// Particles at the start of the timed steps.
     pub particles: usize,
+    /// Cell key width the scene got.
+    pub key: KeyWidth,
     /// Simulated time at the start of the timed steps (s): which state of the flow was timed.
     pub start_time: f64,
     /// Worker threads.
@@ -155,6 +157,7 @@ pub fn bench_simulation(
     StepReport {
         scene: scene.name.clone(),
         particles,
+        key: sim.hash().geometry().key,
         start_time,
         threads: rayon::current_num_threads(),
         steps: times.len(),
@@ -170,8 +173,8 @@ pub fn bench_simulation(
         boundary_bytes_per_sample: sim
             .boundary()
             .map_or(0.0, |b| b.sample_bytes() as f64 / b.len().max(1) as f64),
-        cells: sim.hash().cells().len(),
-        table_capacity: sim.hash().table().capacity(),
+        cells: sim.hash().cell_count(),
+        table_capacity: sim.hash().table_capacity(),
         domain_volume: (scene.domain.max - scene.domain.min).element_product(),
         hash_stats: count_lookups,
         stages,
@@ -198,6 +201,8 @@ pub struct NeighborReport {
     pub points: usize,
     /// Search radius.
     pub radius: f64,
+    /// Cell key width.
+    pub key: KeyWidth,
     /// Worker threads.
     pub threads: usize,
     /// First sort and table build on the unsorted points (s).
@@ -283,6 +288,7 @@ pub fn bench_neighbors(
     radius: f64,
     steps: usize,
     seed: u64,
+    key: KeyWidth,
 ) -> NeighborReport {
     let n = points.len();
     let (lo, hi) = points
@@ -290,7 +296,7 @@ pub fn bench_neighbors(
         .fold((DVec3::MAX, DVec3::MIN), |(lo, hi), &x| {
             (lo.min(x), hi.max(x))
         });
-    let geometry = CellGeometry::new(0.5 * (lo + hi), radius, CellSize::H);
+    let geometry = CellGeometry::new(0.5 * (lo + hi), radius, CellSize::H).with_key(key);
     let mut hash = SpatialHash::new(geometry, TableConfig::default());
     let mut particles = Particles::at_rest(points);
     let t = Instant::now();
@@ -329,6 +335,7 @@ pub fn bench_neighbors(
         set,
         points: n,
         radius,
+        key,
         threads: rayon::current_num_threads(),
         build_s,
         step_s: median(times.iter().copied()),

@@ -115,6 +115,10 @@ pub enum BenchCommand {
         /// Worker threads (default: one per core).
         #[arg(long)]
         threads: Option<usize>,
+        /// Cell key width, to measure the cost of 128-bit keys on point
+        /// sets that fit 64.
+        #[arg(long, value_enum, default_value = "64", hide = true)]
+        key: crate::hash::KeyWidth,
     },
     /// Time writing and reading one frame in each compression (`none`, `zlib`, `lz4`), raw
     /// and base64, and report bytes per particle; the last line is JSON.
@@ -293,6 +297,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             steps,
             seed,
             threads,
+            key,
         }) => {
             anyhow::ensure!(
                 radius.is_finite() && radius > 0.0,
@@ -300,7 +305,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
             anyhow::ensure!(n >= 1, "`--n` must be at least 1");
             let report = thread_pool(threads)?.install(|| {
-                bench::bench_neighbors(points, bench::points(points, n, seed), radius, steps, seed)
+                let cloud = bench::points(points, n, seed);
+                bench::bench_neighbors(points, cloud, radius, steps, seed, key)
             });
             println!(
                 "{:?}: {} points, radius {}, {} threads: build {:.4} s, step {:.4} s (median of {}), \

@@ -1,6 +1,7 @@
-//! Consumes the spatial hash and the cell-sorted positions and produces each
-//! particle's list of neighbours within the interaction radius, which the
-//! density and force stages gather over.
+//! Consumes the spatial hash (either key width) and the cell-sorted positions
+//! and produces each particle's list of neighbours within the interaction
+//! radius, which the density and force stages gather over. The pass is
+//! generic over the key ([`CellKey`]); the lists do not depend on it.
 
 use std::ops::Range;
 
@@ -8,7 +9,7 @@ use glam::{DVec3, I64Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::hash::stats::{LookupCounts, LookupRecorder, NoCount};
-use crate::hash::{CellSize, OFFSETS, SpatialHash, floor, morton};
+use crate::hash::{CellGeometry, CellHash, CellKey, CellSize, OFFSETS, SpatialHash, floor};
 use crate::scene::Slip;
 
 /// Particles per parallel task. Tasks are contiguous runs of cell-sorted
@@ -20,9 +21,19 @@ pub const CHUNK: usize = 512;
 /// thirds of its stencil are the previous one's, one slot nearer along x
 /// (half of all steps between consecutive cells in Morton order).
 #[inline]
-fn next_along_x(previous: Option<u64>, key: u64) -> bool {
-    previous.is_some_and(|p| morton::offset_unchecked(p, [1, 0, 0]) == key)
+fn next_along_x<K: CellKey>(previous: Option<K>, key: K) -> bool {
+    previous.is_some_and(|p| p.offset_unchecked([1, 0, 0]) == key)
 }
+
+/// How near (cells) to the middle of a cell of side `2h` a particle
+/// searches the stencil cells on both sides of that axis. A neighbour lies
+/// less than `0.5 - 3.3e-7` cells away (the `f32` test's slack against
+/// [`crate::hash::CELL_MARGIN`]); the scaled coordinates of the two are
+/// each off by up to `|s| 2^-52` cells, `2.4e-7` at the wide keys' limit
+/// of `2^30` ([`crate::hash::WIDE_CELL_LIMIT`]), which can outgrow that
+/// slack. Within this band of the middle the particle's half is not sure,
+/// so both sides are searched; the distance test keeps the lists exact.
+const HALF_SLACK: f64 = 1e-6;
 
 /// Lines of a [`RecentCells`] cache (a power of two).
 const RECENT: usize = 1024;
@@ -35,27 +46,29 @@ const RECENT: usize = 1024;
 /// the hash. A line holds one key; a newer key that maps to it replaces it.
 /// Answers are exact (an occupied cell's range, or the empty range for an
 /// unoccupied one), so the lists do not depend on what the cache holds.
+/// The low key bits are the same in both widths, so wide keys use the
+/// cache alike (32 KiB of lines).
 #[derive(Clone, Debug)]
-struct RecentCells {
-    /// `(key, start, end)`; `key == u64::MAX` (never a Morton key) for an
+struct RecentCells<K: CellKey> {
+    /// `(key, start, end)`; `key == K::EMPTY` (never a Morton key) for an
     /// empty line.
-    lines: Box<[(u64, u32, u32); RECENT]>,
+    lines: Box<[(K, u32, u32); RECENT]>,
 }
 
-impl Default for RecentCells {
+impl<K: CellKey> Default for RecentCells<K> {
     fn default() -> Self {
         RecentCells {
-            lines: Box::new([(u64::MAX, 0, 0); RECENT]),
+            lines: Box::new([(K::EMPTY, 0, 0); RECENT]),
         }
     }
 }
 
-impl RecentCells {
+impl<K: CellKey> RecentCells<K> {
     /// The range of cell `key`, from the cache or else from the table.
     #[inline]
-    fn find(&mut self, hash: &SpatialHash, key: u64) -> Range<u32> {
-        debug_assert!(key != u64::MAX, "bit 63 of a Morton key is never set");
-        let line = &mut self.lines[key as usize & (RECENT - 1)];
+    fn find(&mut self, hash: &CellHash<K>, key: K) -> Range<u32> {
+        debug_assert!(key != K::EMPTY, "no Morton key is all ones");
+        let line = &mut self.lines[key.low_u64() as usize & (RECENT - 1)];
         if line.0 != key {
             let range = hash.table().find(key).unwrap_or(0..0);
             *line = (key, range.start, range.end);
@@ -67,15 +80,15 @@ impl RecentCells {
 /// Looks up the 27 cells around a particle's cell once and serves them to
 /// every following particle of the same cell.
 #[derive(Clone, Debug)]
-pub struct StencilCache {
-    key: Option<u64>,
+pub struct StencilCache<K: CellKey = u64> {
+    key: Option<K>,
     around: [Range<u32>; 27],
     selected: [Range<u32>; 27],
     selected_len: usize,
-    recent: RecentCells,
+    recent: RecentCells<K>,
 }
 
-impl Default for StencilCache {
+impl<K: CellKey> Default for StencilCache<K> {
     fn default() -> Self {
         StencilCache {
             key: None,
@@ -87,11 +100,11 @@ impl Default for StencilCache {
     }
 }
 
-impl StencilCache {
+impl<K: CellKey> StencilCache<K> {
     /// The candidate ranges of the particle at `x` with cell key `key`, in
     /// the fixed stencil order (some may be empty).
     #[inline]
-    pub fn candidates(&mut self, hash: &SpatialHash, key: u64, x: DVec3) -> &[Range<u32>] {
+    pub fn candidates(&mut self, hash: &CellHash<K>, key: K, x: DVec3) -> &[Range<u32>] {
         self.candidates_recording(hash, key, x, &mut NoCount)
     }
 
@@ -100,8 +113,8 @@ impl StencilCache {
     #[inline]
     pub fn candidates_recording<R: LookupRecorder>(
         &mut self,
-        hash: &SpatialHash,
-        key: u64,
+        hash: &CellHash<K>,
+        key: K,
         x: DVec3,
         recorder: &mut R,
     ) -> &[Range<u32>] {
@@ -111,11 +124,19 @@ impl StencilCache {
             &self.around
         } else {
             // Upper half of the cell on an axis: search offsets 0 and +1 there,
-            // lower half: -1 and 0 (see `CellSize::TwoH`).
+            // lower half: -1 and 0 (see `CellSize::TwoH`); within
+            // `HALF_SLACK` of the middle, all three.
             let s = geometry.scaled(x);
-            let upper = (s - s.floor()).cmpge(DVec3::splat(0.5));
-            let wanted =
-                |o: I64Vec3| (0..3).all(|a| if upper.test(a) { o[a] >= 0 } else { o[a] <= 0 });
+            let f = s - s.floor();
+            let upper = f.cmpgt(DVec3::splat(0.5 - HALF_SLACK));
+            let lower = f.cmplt(DVec3::splat(0.5 + HALF_SLACK));
+            let wanted = |o: I64Vec3| {
+                (0..3).all(|a| match o[a] {
+                    1 => upper.test(a),
+                    -1 => lower.test(a),
+                    _ => true,
+                })
+            };
             self.select(wanted);
             &self.selected[..self.selected_len]
         }
@@ -127,8 +148,8 @@ impl StencilCache {
     #[inline]
     fn around<R: LookupRecorder>(
         &mut self,
-        hash: &SpatialHash,
-        key: u64,
+        hash: &CellHash<K>,
+        key: K,
         recorder: &mut R,
     ) -> &[Range<u32>; 27] {
         if self.key == Some(key) {
@@ -146,13 +167,13 @@ impl StencilCache {
             }
             for s in (2..27).step_by(3) {
                 let o = OFFSETS[s];
-                let neighbour = morton::offset_unchecked(key, [1, o.y as i8, o.z as i8]);
+                let neighbour = key.offset_unchecked([1, o.y as i8, o.z as i8]);
                 self.around[s] = self.recent.find(hash, neighbour);
             }
         } else {
             for (range, offset) in self.around.iter_mut().zip(OFFSETS) {
                 let o = [offset.x as i8, offset.y as i8, offset.z as i8];
-                let neighbour = morton::offset_unchecked(key, o);
+                let neighbour = key.offset_unchecked(o);
                 *range = if !R::COUNTS {
                     self.recent.find(hash, neighbour)
                 } else {
@@ -292,12 +313,13 @@ const LANES: usize = 4;
 /// cell's particles, in cell units, is at least `radius / cell_side * (1 +
 /// PRUNE_SLACK)`. Every pair the `f32` test of [`within`] accepts is closer
 /// than `radius * (1 + 3e-7)`; cell-local coordinates are the `f32`
-/// roundings of the exact ones (error below `1e-7` cells, for coordinates
-/// of magnitude below `2^21` cells), and the box and the gap to it are
-/// computed from them in `f32` (a few more roundings of values below 3), so
-/// the computed gap exceeds the true one by less than `1e-6` cells, far
-/// below the slack: a skipped cell never holds a neighbour, and the lists
-/// are those of the full stencil.
+/// roundings of the exact ones (error below `3e-7` cells, for coordinates
+/// of magnitude up to `2^30` cells, the wide keys' limit; below `1e-7` in
+/// the narrow range), and the box and the gap to it are computed from them
+/// in `f32` (a few more roundings of values below 3), so the computed gap
+/// exceeds the true one by less than `2e-6` cells, below the slack: a
+/// skipped cell never holds a neighbour, and the lists are those of the
+/// full stencil.
 const PRUNE_SLACK: f64 = 1e-5;
 
 /// Particles per occupied cell, on average, from which the lists are built
@@ -308,9 +330,11 @@ const MIN_OCCUPANCY: usize = 4;
 /// Relative width of the band around the squared radius in which the quick
 /// test in cell-local `f32` coordinates defers to [`within`]. The quick
 /// squared distance (cell units, each coordinate below 2 in magnitude)
-/// differs from the exact one by less than `1e-5` of the squared radius
-/// (about 8 `f32` roundings of coordinates below 2, plus cell coordinates
-/// that round by less than `1e-9` cells), so outside the band both tests
+/// differs from the exact one by less than `1e-5` of the squared radius in
+/// the narrow range (about 8 `f32` roundings of coordinates below 2, plus
+/// cell coordinates that round by less than `1e-9` cells) and by less than
+/// `3e-5` up to the wide keys' limit of `2^30` cells (coordinates off by up
+/// to `3e-7` cells), so outside the band both tests
 /// agree and inside it the exact test decides: the lists are exactly those
 /// of [`within`].
 const BAND: f64 = 1e-4;
@@ -348,8 +372,8 @@ struct Local {
 }
 
 impl Local {
-    fn fill(&mut self, hash: &SpatialHash, positions: &[DVec3]) {
-        let geometry = hash.geometry;
+    fn fill(&mut self, geometry: &CellGeometry, positions: &[DVec3]) {
+        let geometry = *geometry;
         let n = positions.len();
         for axis in [&mut self.x, &mut self.y, &mut self.z] {
             axis.clear();
@@ -382,15 +406,15 @@ const STENCIL_BLOCKS: usize = 27usize.div_ceil(LANES);
 /// in the home cell's units (the stencil offset added), in stencil order; an
 /// empty cell (and the padding after the 27th) has the empty box from
 /// `+inf` to `-inf`, which no reach meets.
-struct StencilBoxes {
+struct StencilBoxes<K: CellKey> {
     /// Cell whose stencil this is.
-    key: Option<u64>,
+    key: Option<K>,
     lo: [[f32; LANES * STENCIL_BLOCKS]; 3],
     hi: [[f32; LANES * STENCIL_BLOCKS]; 3],
     cells: CellBoxes,
 }
 
-impl Default for StencilBoxes {
+impl<K: CellKey> Default for StencilBoxes<K> {
     fn default() -> Self {
         StencilBoxes {
             key: None,
@@ -401,10 +425,10 @@ impl Default for StencilBoxes {
     }
 }
 
-impl StencilBoxes {
+impl<K: CellKey> StencilBoxes<K> {
     /// Makes these the boxes of the cells `around` cell `key` (their ranges,
     /// in stencil order, as [`StencilCache`] gives them).
-    fn update(&mut self, local: &Local, key: u64, around: &[Range<u32>; 27]) {
+    fn update(&mut self, local: &Local, key: K, around: &[Range<u32>; 27]) {
         let previous = self.key.replace(key);
         if previous == Some(key) {
             return;
@@ -532,8 +556,8 @@ impl CellBoxes {
 }
 
 /// What one rebuild of the lists shares between its tasks.
-struct Pass<'a> {
-    hash: &'a SpatialHash,
+struct Pass<'a, K: CellKey> {
+    hash: &'a CellHash<K>,
     positions: &'a [DVec3],
     local: &'a Local,
     radius_squared: f32,
@@ -551,8 +575,8 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-impl<'a> Pass<'a> {
-    fn new(hash: &'a SpatialHash, positions: &'a [DVec3], local: &'a Local) -> Self {
+impl<'a, K: CellKey> Pass<'a, K> {
+    fn new(hash: &'a CellHash<K>, positions: &'a [DVec3], local: &'a Local) -> Self {
         let geometry = &hash.geometry;
         let radius_squared = (geometry.radius as f32).powi(2);
         let reach = geometry.radius / geometry.cell_side * (1.0 + PRUNE_SLACK);
@@ -618,7 +642,7 @@ impl<'a> Pass<'a> {
     /// block on its side of the cell centre, see [`CellSize::TwoH`]: every
     /// other cell is at least half a cell away.)
     #[inline]
-    fn reachable(&self, i: usize, stencil: &StencilBoxes) -> u32 {
+    fn reachable(&self, i: usize, stencil: &StencilBoxes<K>) -> u32 {
         let local = self.local;
         stencil.near([local.x[i], local.y[i], local.z[i]], self.prune)
     }
@@ -751,8 +775,8 @@ pub struct NeighborLists {
 /// mostly padding), and when some key was clamped (only non-finite or
 /// escaped positions), where cell-local coordinates and the reach of a
 /// cell's box mean nothing.
-fn exact_chunk<R: LookupRecorder>(
-    hash: &SpatialHash,
+fn exact_chunk<K: CellKey, R: LookupRecorder>(
+    hash: &CellHash<K>,
     positions: &[DVec3],
     range: Range<usize>,
     list: &mut ChunkLists,
@@ -823,6 +847,18 @@ impl NeighborLists {
         hash: &SpatialHash,
         positions: &[DVec3],
     ) -> R {
+        match hash {
+            SpatialHash::Narrow(h) => self.rebuild_keyed(h, positions),
+            SpatialHash::Wide(h) => self.rebuild_keyed(h, positions),
+        }
+    }
+
+    /// [`NeighborLists::rebuild_recording`] for keys `K`.
+    fn rebuild_keyed<K: CellKey, R: LookupRecorder + Default + Send>(
+        &mut self,
+        hash: &CellHash<K>,
+        positions: &[DVec3],
+    ) -> R {
         let n = positions.len();
         assert_eq!(hash.keys().len(), n, "hash built for other particles");
         self.chunks
@@ -833,7 +869,7 @@ impl NeighborLists {
         let dense = hash.cells().len() * MIN_OCCUPANCY <= n;
         let blocked = hash.keys_are_cells() && dense;
         if blocked {
-            self.local.fill(hash, positions);
+            self.local.fill(&hash.geometry, positions);
         }
         let pass = blocked.then(|| Pass::new(hash, positions, &self.local));
         let recorders: Vec<R> =

@@ -463,11 +463,7 @@ impl Simulation {
             skin: Skin {
                 travel: neighbors::skin_travel(scene.support_radius, scene.skin),
                 with: scene.cell_geometry(),
-                without: CellGeometry::new(
-                    scene.cell_geometry().anchor,
-                    scene.support_radius,
-                    scene.cell_size,
-                ),
+                without: scene.cell_geometry_for(scene.support_radius),
                 active: true,
                 served: 0,
                 short: 0,

@@ -274,8 +274,8 @@ impl Fixture {
         eprintln!(
             "fixture {} n={n}: {} occupied cells, table capacity {}, {} directed pairs",
             dist.name(),
-            hash.cells().len(),
-            hash.table().capacity(),
+            hash.cell_count(),
+            hash.table_capacity(),
             lists.pair_count()
         );
         Fixture {

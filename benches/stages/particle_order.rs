@@ -61,7 +61,8 @@ pub fn bench(c: &mut Criterion) {
             let identity: Vec<u32> = (0..n as u32).collect();
             let morton = relabelled(&fx.lists, &identity);
             let mut hilbert_order = identity.clone();
-            hilbert_order.sort_by_key(|&i| order::hilbert(fx.hash.geometry.cell_of(x[i as usize])));
+            hilbert_order
+                .sort_by_key(|&i| order::hilbert(fx.hash.geometry().cell_of(x[i as usize])));
             let hilbert = relabelled(&fx.lists, &hilbert_order);
             let x_hilbert: Vec<DVec3> = hilbert_order.iter().map(|&i| x[i as usize]).collect();
             let kernel = &fx.force.kernel;

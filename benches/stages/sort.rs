@@ -53,7 +53,7 @@ pub fn bench(c: &mut Criterion) {
                 },
             );
 
-            let geometry = fx.hash.geometry;
+            let geometry = *fx.hash.geometry();
             let keys: Vec<u64> = moved.position.iter().map(|&x| geometry.key_of(x)).collect();
             let mut sorter = KeySorter::default();
             let mut order = Vec::new();

@@ -16,8 +16,35 @@ use glam::{DVec3, I64Vec3};
 use rayon::prelude::*;
 
 use crate::particles::{Particles, PermuteScratch};
+pub use morton::{CellKey, KeyWidth};
 use sort::KeySorter;
 use table::{CellTable, TableConfig};
+
+/// Cells of a wide-keyed domain lie in `[-WIDE_CELL_LIMIT, WIDE_CELL_LIMIT]`
+/// per axis around its centre (`2^31 + 1` cells): not the key's range (42
+/// bits) but the `f64` one. A scaled coordinate of magnitude up to `2^30`
+/// is off by at most `2^30 2^-52 = 2.4e-7` cells, so the difference of two
+/// is off by under `4.8e-7`, less than the `6.5e-7` by which
+/// [`CELL_MARGIN`] keeps two accepted particles' scaled distance below one
+/// cell: the stencil still holds every neighbour. Beyond it the roundings
+/// would outgrow the margin.
+pub const WIDE_CELL_LIMIT: i64 = 1 << 30;
+
+/// Cells per axis a wide-keyed domain may span: `2 WIDE_CELL_LIMIT + 1`.
+pub const WIDE_MAX_CELLS: i64 = 2 * WIDE_CELL_LIMIT + 1;
+
+/// The cells a particle's key may name for keys `K`: the key's range less
+/// its outermost ring (so that every such cell's 27 neighbours have keys),
+/// and for wide keys the `f64` range [`WIDE_CELL_LIMIT`] plus one ring.
+/// Scenes are checked at load to lie in it without the extra ring
+/// ([`CellGeometry::check_box`]); positions outside are clamped.
+#[inline]
+pub fn key_cells<K: CellKey>() -> (i64, i64) {
+    match K::WIDTH {
+        KeyWidth::Narrow => (K::MIN_CELL + 1, K::MAX_CELL - 1),
+        KeyWidth::Wide => (-WIDE_CELL_LIMIT - 1, WIDE_CELL_LIMIT + 1),
+    }
+}
 
 /// Cell sides are the interaction radius times `1 + CELL_MARGIN`. The
 /// margin (about 1e-6) exceeds every rounding in the cell coordinate (`f64`,
@@ -86,11 +113,12 @@ impl CellSize {
     }
 }
 
-/// Where the cells are and how big they are.
+/// Where the cells are, how big they are and how wide their keys are.
 ///
 /// A position `x` lies in cell `floor((x - anchor) / cell_side)`. The anchor
-/// is the centre of the domain, so a domain of up to `2^21` cells per axis
-/// fits the Morton range wherever it sits in space.
+/// is the centre of the domain, so a domain of up to `2^21 - 2` cells per
+/// axis fits the narrow (`u64`) Morton range wherever it sits in space, and
+/// one of up to [`WIDE_MAX_CELLS`] the wide (`u128`) one.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CellGeometry {
     /// The point where cell `(0, 0, 0)` begins (m).
@@ -101,11 +129,14 @@ pub struct CellGeometry {
     pub cell_side: f64,
     /// Which stencil the cells serve.
     pub cell_size: CellSize,
+    /// The width of the cell keys, chosen at load (the scene's domain).
+    pub key: KeyWidth,
     inverse_side: f64,
 }
 
 impl CellGeometry {
-    /// Cells for interaction radius `radius`, anchored at `anchor`.
+    /// Cells for interaction radius `radius`, anchored at `anchor`, with
+    /// narrow keys (see [`CellGeometry::with_key`]).
     pub fn new(anchor: DVec3, radius: f64, cell_size: CellSize) -> Self {
         let cell_side = radius * cell_size.factor() * (1.0 + CELL_MARGIN);
         CellGeometry {
@@ -113,8 +144,14 @@ impl CellGeometry {
             radius,
             cell_side,
             cell_size,
+            key: KeyWidth::Narrow,
             inverse_side: 1.0 / cell_side,
         }
+    }
+
+    /// The same cells with keys of width `key`.
+    pub fn with_key(self, key: KeyWidth) -> Self {
+        CellGeometry { key, ..self }
     }
 
     /// Position in cell units relative to the anchor.
@@ -129,27 +166,39 @@ impl CellGeometry {
         self.scaled(x).map(floor).as_i64vec3()
     }
 
-    /// The Morton key of the cell of `x`. Cells outside the Morton range
-    /// less its outermost ring (only non-finite or escaped positions: scenes
-    /// are checked at load) are clamped to that ring, so that every cell's 27
+    /// The Morton key `K` of the cell of `x`. Cells outside
+    /// [`key_cells`] (only non-finite or escaped positions: scenes are
+    /// checked at load) are clamped to its border, so that every cell's 27
     /// neighbours have keys and no position aliases a distant cell.
     #[inline]
-    pub fn key_of(&self, x: DVec3) -> u64 {
-        let c = self.cell_of(x).clamp(
-            I64Vec3::splat(morton::MIN_CELL + 1),
-            I64Vec3::splat(morton::MAX_CELL - 1),
-        );
-        morton::encode_unchecked(c)
+    pub fn key_of<K: CellKey>(&self, x: DVec3) -> K {
+        let (lo, hi) = key_cells::<K>();
+        let c = self
+            .cell_of(x)
+            .clamp(I64Vec3::splat(lo), I64Vec3::splat(hi));
+        K::encode_unchecked(c)
     }
 
-    /// Checks that the box `[min, max]` plus one ring of cells lies in the
-    /// Morton range; on failure returns the axis (0..3), the offending
-    /// coordinate and its cell.
+    /// The cells per axis around the anchor that a domain may reach with
+    /// keys of this geometry's width: `(lowest, highest)`, so that one more
+    /// ring still has keys (and, for wide keys, the `f64` precision holds:
+    /// [`WIDE_CELL_LIMIT`]).
+    pub fn domain_cells(&self) -> (i64, i64) {
+        match self.key {
+            KeyWidth::Narrow => (morton::MIN_CELL + 1, morton::MAX_CELL - 1),
+            KeyWidth::Wide => (-WIDE_CELL_LIMIT, WIDE_CELL_LIMIT),
+        }
+    }
+
+    /// Checks that the box `[min, max]` lies in [`CellGeometry::domain_cells`];
+    /// on failure returns the axis (0..3), the offending coordinate and its
+    /// cell.
     pub fn check_box(&self, min: DVec3, max: DVec3) -> Result<(), (usize, f64, i64)> {
+        let (lo, hi) = self.domain_cells();
         for corner in [min, max] {
             let c = self.cell_of(corner);
             for axis in 0..3 {
-                if c[axis] - 1 < morton::MIN_CELL || c[axis] + 1 > morton::MAX_CELL {
+                if c[axis] < lo || c[axis] > hi {
                     return Err((axis, corner[axis], c[axis]));
                 }
             }
@@ -162,11 +211,11 @@ impl CellGeometry {
 /// occupied cells (`cells[c]` holds items `starts[c]..starts[c + 1]`) and
 /// their entries in `table`. Shared by the fluid's hash and the solids'
 /// boundary samples.
-pub fn table_runs(
-    keys: &[u64],
-    cells: &mut Vec<u64>,
+pub fn table_runs<K: CellKey>(
+    keys: &[K],
+    cells: &mut Vec<K>,
     starts: &mut Vec<u32>,
-    table: &mut CellTable,
+    table: &mut CellTable<K>,
 ) {
     cells.clear();
     starts.clear();
@@ -184,21 +233,21 @@ pub fn table_runs(
     table.rebuild(cells.len(), entries);
 }
 
-/// The spatial hash of one set of positions.
+/// The spatial hash of one set of positions, with cell keys `K`.
 ///
-/// After [`SpatialHash::sort`] and [`SpatialHash::build`]:
+/// After [`CellHash::sort`] and [`CellHash::build`]:
 /// `keys[i]` is the cell key of particle `i`, `keys` is sorted, and cell `c`
 /// (in Morton order) has key `cells[c]` and particles
 /// `starts[c]..starts[c + 1]`; `table.find(cells[c])` returns that range.
 #[derive(Clone, Debug)]
-pub struct SpatialHash {
-    /// Cell placement and size.
+pub struct CellHash<K: CellKey> {
+    /// Cell placement and size; `geometry.key` is `K::WIDTH`.
     pub geometry: CellGeometry,
-    keys: Vec<u64>,
-    cells: Vec<u64>,
+    keys: Vec<K>,
+    cells: Vec<K>,
     starts: Vec<u32>,
-    table: CellTable,
-    sorter: KeySorter,
+    table: CellTable<K>,
+    sorter: KeySorter<K>,
     order: Vec<u32>,
     scratch: PermuteScratch,
     /// Indices whose key changed at the last sort (scratch).
@@ -210,11 +259,12 @@ pub struct SpatialHash {
     unclamped: bool,
 }
 
-impl SpatialHash {
-    /// An empty hash with the given cells and table configuration.
+impl<K: CellKey> CellHash<K> {
+    /// An empty hash with the given cells (their key width set to `K`'s)
+    /// and table configuration.
     pub fn new(geometry: CellGeometry, config: TableConfig) -> Self {
-        SpatialHash {
-            geometry,
+        CellHash {
+            geometry: geometry.with_key(K::WIDTH),
             keys: Vec::new(),
             cells: Vec::new(),
             starts: vec![0],
@@ -242,8 +292,8 @@ impl SpatialHash {
         // The keys of the last sort, when they were for as many particles,
         // mostly still hold (particles rarely change cell in a step).
         let previous = self.keys.len() == n;
-        self.keys.resize(n, 0);
-        let (lo, hi) = (morton::MIN_CELL + 1, morton::MAX_CELL - 1);
+        self.keys.resize(n, K::ZERO);
+        let (lo, hi) = key_cells::<K>();
         let parts: Vec<(bool, Vec<u32>)> = self
             .keys
             .par_chunks_mut(SORT_CHUNK)
@@ -258,8 +308,8 @@ impl SpatialHash {
                     let cell = geometry.cell_of(x);
                     let clamped = cell.clamp(I64Vec3::splat(lo), I64Vec3::splat(hi));
                     inside &= x.is_finite() && clamped == cell;
-                    let key = morton::encode_unchecked(clamped);
-                    debug_assert_eq!(key, geometry.key_of(x));
+                    let key = K::encode_unchecked(clamped);
+                    debug_assert_eq!(key, geometry.key_of::<K>(x));
                     if previous && key != *k {
                         moved.push((c * SORT_CHUNK + i) as u32);
                     }
@@ -291,7 +341,7 @@ impl SpatialHash {
     }
 
     /// Stage 2: finds the runs of equal keys and stores each occupied cell
-    /// in the table. Requires [`SpatialHash::sort`] on the same positions.
+    /// in the table. Requires [`CellHash::sort`] on the same positions.
     pub fn build(&mut self) {
         debug_assert!(self.keys.is_sorted(), "build needs sorted keys");
         table_runs(
@@ -303,9 +353,10 @@ impl SpatialHash {
     }
 
     /// Moves the hash to other cells (another search radius or cell
-    /// size). The next [`SpatialHash::sort`] computes every key afresh and
-    /// sorts them all.
+    /// size) of the same key width. The next [`CellHash::sort`] computes
+    /// every key afresh and sorts them all.
     pub fn set_geometry(&mut self, geometry: CellGeometry) {
+        debug_assert_eq!(geometry.key, K::WIDTH);
         if geometry != self.geometry {
             self.geometry = geometry;
             self.keys.clear();
@@ -313,11 +364,11 @@ impl SpatialHash {
     }
 
     /// Cell key of every particle, in particle order (sorted).
-    pub fn keys(&self) -> &[u64] {
+    pub fn keys(&self) -> &[K] {
         &self.keys
     }
 
-    /// True when, at the last [`SpatialHash::sort`], every position was
+    /// True when, at the last [`CellHash::sort`], every position was
     /// finite and lay in the cell its key names (no key was clamped to the
     /// outermost ring: only escaped positions are). Then each cell's
     /// particles lie in that cell's box up to rounding, which lets the
@@ -327,7 +378,7 @@ impl SpatialHash {
     }
 
     /// Keys of the occupied cells, in Morton order.
-    pub fn cells(&self) -> &[u64] {
+    pub fn cells(&self) -> &[K] {
         &self.cells
     }
 
@@ -337,7 +388,7 @@ impl SpatialHash {
     }
 
     /// The table of occupied cells.
-    pub fn table(&self) -> &CellTable {
+    pub fn table(&self) -> &CellTable<K> {
         &self.table
     }
 
@@ -350,10 +401,117 @@ impl SpatialHash {
     /// the table and the sort's buffers, without the buffers that
     /// [`Particles::permute`] moves the particles' fields through.
     pub fn structure_bytes(&self) -> usize {
-        (self.keys.capacity() + self.cells.capacity()) * size_of::<u64>()
+        (self.keys.capacity() + self.cells.capacity()) * size_of::<K>()
             + (self.starts.capacity() + self.order.capacity()) * size_of::<u32>()
             + self.table.allocated_bytes()
             + self.sorter.allocated_bytes()
             + self.moved.capacity() * size_of::<u32>()
+    }
+}
+
+/// The spatial hash of a simulation: a [`CellHash`] with the key width its
+/// geometry names ([`CellGeometry::key`], chosen at load). Each stage call
+/// dispatches once on the width; everything below it is generic over the
+/// key, and the neighbour lists it gives are the same for both widths.
+#[derive(Clone, Debug)]
+pub enum SpatialHash {
+    /// `u64` keys, 21 bits per axis.
+    Narrow(CellHash<u64>),
+    /// `u128` keys, 42 bits per axis.
+    Wide(CellHash<u128>),
+}
+
+/// Calls `$body` with `$h` bound to the inner [`CellHash`] of `$hash`.
+macro_rules! each_width {
+    ($hash:expr, $h:ident => $body:expr) => {
+        match $hash {
+            SpatialHash::Narrow($h) => $body,
+            SpatialHash::Wide($h) => $body,
+        }
+    };
+}
+pub(crate) use each_width;
+
+impl SpatialHash {
+    /// An empty hash with the given cells (and key width) and table
+    /// configuration.
+    pub fn new(geometry: CellGeometry, config: TableConfig) -> Self {
+        match geometry.key {
+            KeyWidth::Narrow => SpatialHash::Narrow(CellHash::new(geometry, config)),
+            KeyWidth::Wide => SpatialHash::Wide(CellHash::new(geometry, config)),
+        }
+    }
+
+    /// Stage 1 ([`CellHash::sort`]); returns whether the order changed.
+    pub fn sort(&mut self, particles: &mut Particles) -> bool {
+        each_width!(self, h => h.sort(particles))
+    }
+
+    /// Stage 2 ([`CellHash::build`]).
+    pub fn build(&mut self) {
+        each_width!(self, h => h.build())
+    }
+
+    /// Moves the hash to other cells ([`CellHash::set_geometry`]); a
+    /// geometry of the other key width starts an empty hash of that width
+    /// with the same table configuration.
+    pub fn set_geometry(&mut self, geometry: CellGeometry) {
+        if geometry.key != self.geometry().key {
+            *self = SpatialHash::new(geometry, self.config());
+        }
+        each_width!(self, h => h.set_geometry(geometry))
+    }
+
+    /// Cell placement, size and key width.
+    pub fn geometry(&self) -> &CellGeometry {
+        each_width!(self, h => &h.geometry)
+    }
+
+    /// The table's configuration.
+    pub fn config(&self) -> TableConfig {
+        each_width!(self, h => h.table().config())
+    }
+
+    /// See [`CellHash::keys_are_cells`].
+    pub fn keys_are_cells(&self) -> bool {
+        each_width!(self, h => h.keys_are_cells())
+    }
+
+    /// Number of occupied cells.
+    pub fn cell_count(&self) -> usize {
+        each_width!(self, h => h.cells().len())
+    }
+
+    /// Slots of the cell table.
+    pub fn table_capacity(&self) -> usize {
+        each_width!(self, h => h.table().capacity())
+    }
+
+    /// The occupied cells' integer coordinates, in Morton order.
+    pub fn occupied_cells(&self) -> Vec<I64Vec3> {
+        each_width!(self, h => h.cells().iter().map(|k| k.decode()).collect())
+    }
+
+    /// `starts[c]..starts[c + 1]` are the particles of cell `c`.
+    pub fn starts(&self) -> &[u32] {
+        each_width!(self, h => h.starts())
+    }
+
+    /// Bytes held by the hash and its buffers.
+    pub fn allocated_bytes(&self) -> usize {
+        each_width!(self, h => h.allocated_bytes())
+    }
+
+    /// See [`CellHash::structure_bytes`].
+    pub fn structure_bytes(&self) -> usize {
+        each_width!(self, h => h.structure_bytes())
+    }
+
+    /// The narrow hash, when the keys are `u64`.
+    pub fn narrow(&self) -> Option<&CellHash<u64>> {
+        match self {
+            SpatialHash::Narrow(h) => Some(h),
+            SpatialHash::Wide(_) => None,
+        }
     }
 }

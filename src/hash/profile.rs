@@ -1,28 +1,29 @@
-//! Consumes a set of occupied cells and one table variant (key order, hash
-//! function, probing, capacity) and produces a [`Profile`]: the probe
-//! lengths of the lookups a neighbour pass makes on that table, with the
-//! textbook expectation beside them. The `hash-profile` tool sweeps it.
+//! Consumes a set of occupied cells and one table variant (key order and
+//! width, hash function, probing, capacity) and produces a [`Profile`]: the
+//! probe lengths of the lookups a neighbour pass makes on that table, with
+//! the textbook expectation beside them. The `hash-profile` tool sweeps it.
 
 use std::time::Instant;
 
 use glam::I64Vec3;
 use hashbrown::HashSet;
 
+use super::OFFSETS;
+use super::morton::CellKey;
 use super::order::KeyOrder;
 use super::stats::{ProbeHistogram, longest_cluster};
 use super::table::{CellTable, HashFunction, MAX_LOAD_LIMIT, Probing, TableConfig};
-use super::{OFFSETS, morton};
 
 /// The lookups a neighbour pass makes over `cells`: for each cell, its 27
 /// stencil cells, in the pass's order ([`OFFSETS`]); `true` where the cell is occupied.
-/// Stencil cells outside the Morton range are left out.
-pub fn stencil_lookups(cells: &[I64Vec3]) -> Vec<(I64Vec3, bool)> {
+/// Stencil cells outside the range of keys `K` are left out.
+pub fn stencil_lookups<K: CellKey>(cells: &[I64Vec3]) -> Vec<(I64Vec3, bool)> {
     let occupied: HashSet<I64Vec3> = cells.iter().copied().collect();
     let mut out = Vec::with_capacity(cells.len() * 27);
     for &c in cells {
         for o in OFFSETS {
             let n = c + o;
-            if morton::in_range(n) {
+            if K::in_range(n) {
                 out.push((n, occupied.contains(&n)));
             }
         }
@@ -81,6 +82,42 @@ pub fn profile(
     } else {
         order
     };
+    let variant = Variant {
+        hash,
+        probing,
+        capacity,
+        repeats,
+    };
+    profile_keyed(cells, lookups, |c| order.key(c), variant)
+}
+
+/// The table choices of one [`profile_keyed`] run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Variant {
+    /// Home-slot function.
+    pub hash: HashFunction,
+    /// Probe sequence.
+    pub probing: Probing,
+    /// Slots: a power of two holding the cells under [`MAX_LOAD_LIMIT`].
+    pub capacity: usize,
+    /// Timing passes (the best is kept).
+    pub repeats: usize,
+}
+
+/// [`profile`] with any key: `key` names each cell (a [`KeyOrder`], or the
+/// wide Morton key [`CellKey::encode_unchecked`] of `u128`).
+pub fn profile_keyed<K: CellKey>(
+    cells: &[I64Vec3],
+    lookups: &[(I64Vec3, bool)],
+    key: impl Fn(I64Vec3) -> K,
+    variant: Variant,
+) -> Profile {
+    let Variant {
+        hash,
+        probing,
+        capacity,
+        repeats,
+    } = variant;
     let config = TableConfig {
         hash,
         probing,
@@ -90,13 +127,13 @@ pub fn profile(
     let entries = cells
         .iter()
         .enumerate()
-        .map(|(i, &c)| (order.key(c), i as u32, i as u32 + 1));
+        .map(|(i, &c)| (key(c), i as u32, i as u32 + 1));
     table.rebuild_with_capacity(capacity, cells.len(), entries);
     let mut inserts = ProbeHistogram::default();
     for &c in cells {
-        inserts.record(table.find_counting(order.key(c)).1);
+        inserts.record(table.find_counting(key(c)).1);
     }
-    let keys: Vec<u64> = lookups.iter().map(|&(c, _)| order.key(c)).collect();
+    let keys: Vec<K> = lookups.iter().map(|&(c, _)| key(c)).collect();
     let (mut hits, mut misses) = (ProbeHistogram::default(), ProbeHistogram::default());
     for (&key, &(_, occupied)) in keys.iter().zip(lookups) {
         let (found, probes) = table.find_counting(key);
@@ -121,7 +158,7 @@ pub fn profile(
 }
 
 /// The best time per lookup (ns) of `repeats` passes of `find` over `keys`.
-pub fn time_lookups(keys: &[u64], repeats: usize, find: impl Fn(u64) -> u32) -> f64 {
+pub fn time_lookups<K: Copy>(keys: &[K], repeats: usize, find: impl Fn(K) -> u32) -> f64 {
     let mut best = f64::INFINITY;
     for _ in 0..repeats.max(1) {
         let start = Instant::now();
@@ -138,12 +175,13 @@ pub fn time_lookups(keys: &[u64], repeats: usize, find: impl Fn(u64) -> u32) -> 
 /// The smallest power-of-two capacity at which `cells` occupied cells load
 /// the table to at most `load`.
 pub fn capacity_for_load(cells: usize, load: f64) -> usize {
-    CellTable::capacity_for(cells, load.min(MAX_LOAD_LIMIT))
+    CellTable::<u64>::capacity_for(cells, load.min(MAX_LOAD_LIMIT))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hash::morton;
 
     /// Random keys behave as Knuth's analysis says: at load 0.5, 1.5 probes
     /// per hit and 2.5 per miss (within a few percent).
@@ -183,8 +221,44 @@ mod tests {
     }
 
     #[test]
+    fn wide_keys_probe_a_far_block_like_narrow_keys_near_the_origin() {
+        let block = |origin: I64Vec3| -> Vec<I64Vec3> {
+            (0..4096)
+                .map(|n| origin + I64Vec3::new(n % 16, (n / 16) % 16, n / 256))
+                .collect()
+        };
+        let near = block(I64Vec3::ZERO);
+        let far = block(I64Vec3::new(900_000_000, -3_000_000, 1 << 29));
+        let variant = Variant {
+            hash: HashFunction::Fibonacci,
+            probing: Probing::Linear,
+            capacity: 16384,
+            repeats: 1,
+        };
+        let narrow = profile_keyed(
+            &near,
+            &stencil_lookups::<u64>(&near),
+            morton::encode_unchecked,
+            variant,
+        );
+        let wide = profile_keyed(
+            &far,
+            &stencil_lookups::<u128>(&far),
+            u128::encode_unchecked,
+            variant,
+        );
+        assert_eq!(wide.hits.total(), narrow.hits.total());
+        assert!(
+            wide.misses.mean() < 1.5 * narrow.misses.mean().max(1.2),
+            "{} vs {}",
+            wide.misses.mean(),
+            narrow.misses.mean()
+        );
+    }
+
+    #[test]
     fn stencil_lookups_of_one_cell_are_one_hit_and_26_misses() {
-        let lookups = stencil_lookups(&[I64Vec3::ZERO]);
+        let lookups = stencil_lookups::<u64>(&[I64Vec3::ZERO]);
         assert_eq!(lookups.len(), 27);
         assert_eq!(lookups.iter().filter(|l| l.1).count(), 1);
     }
@@ -194,7 +268,7 @@ mod tests {
         let cells: Vec<I64Vec3> = (0..64)
             .map(|n| I64Vec3::new(n % 4, (n / 4) % 4, n / 16))
             .collect();
-        let lookups = stencil_lookups(&cells);
+        let lookups = stencil_lookups::<u64>(&cells);
         for hash in HashFunction::ALL {
             for order in KeyOrder::ALL {
                 let p = profile(&cells, &lookups, order, hash, Probing::Linear, 128, 1);

@@ -1,32 +1,44 @@
-//! Consumes one Morton key per particle and produces the stable permutation
+//! Consumes one Morton key per particle (either width, [`CellKey`]) and produces the stable permutation
 //! that sorts the particles by key (an LSD radix sort, or, when few keys
 //! changed since the last sort, a radix sort of the changed ones merged into
 //! the rest), so that the particles of a cell become contiguous.
+
+use super::morton::CellKey;
 
 /// Reusable buffers of the incremental sort. The full sort's two buffers
 /// of (key, index) pairs (32 bytes per key) are allocated by each call and
 /// freed at its end rather than kept: a full sort of the particles is rare
 /// (the first, and after removals or large moves), and holding them would
 /// cost a hash an eighth of its memory on the 10^6-point lattice.
-#[derive(Clone, Debug, Default)]
-pub struct KeySorter {
-    moved_keys: Vec<u64>,
+#[derive(Clone, Debug)]
+pub struct KeySorter<K: CellKey = u64> {
+    moved_keys: Vec<K>,
     moved_order: Vec<u32>,
+}
+
+impl<K: CellKey> Default for KeySorter<K> {
+    fn default() -> Self {
+        KeySorter {
+            moved_keys: Vec::new(),
+            moved_order: Vec::new(),
+        }
+    }
 }
 
 /// Bits of one radix digit.
 const DIGIT_BITS: u32 = 8;
 const BUCKETS: usize = 1 << DIGIT_BITS;
 
-impl KeySorter {
+impl<K: CellKey> KeySorter<K> {
     /// Sorts `keys` in place, stably, and writes into `order` the index each
     /// sorted key had before: afterwards `keys[i] == old_keys[order[i]]`.
     /// Returns `false` (and leaves `order` as the identity) when `keys` was
     /// already sorted.
     ///
     /// Digits (bytes) on which all keys agree are skipped, so a compact block
-    /// of cells costs two or three passes, not eight.
-    pub fn sort(&mut self, keys: &mut [u64], order: &mut Vec<u32>) -> bool {
+    /// of cells costs two or three passes, not eight (or sixteen for wide
+    /// keys).
+    pub fn sort(&mut self, keys: &mut [K], order: &mut Vec<u32>) -> bool {
         let n = keys.len();
         assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
         order.clear();
@@ -36,17 +48,17 @@ impl KeySorter {
         }
         let (all_or, all_and) = keys
             .iter()
-            .fold((0u64, u64::MAX), |(o, a), &k| (o | k, a & k));
+            .fold((K::ZERO, !K::ZERO), |(o, a), &k| (o | k, a & k));
         let varying = all_or ^ all_and;
 
-        let mut pairs: Vec<(u64, u32)> = keys.iter().copied().zip(0..n as u32).collect();
-        let mut scratch = vec![(0, 0); n];
-        for pass in 0..(64 / DIGIT_BITS) {
+        let mut pairs: Vec<(K, u32)> = keys.iter().copied().zip(0..n as u32).collect();
+        let mut scratch = vec![(K::ZERO, 0); n];
+        for pass in 0..(K::BITS / DIGIT_BITS) {
             let shift = pass * DIGIT_BITS;
-            if (varying >> shift) & (BUCKETS as u64 - 1) == 0 {
+            if (varying >> shift).low_u64() & (BUCKETS as u64 - 1) == 0 {
                 continue;
             }
-            let digit = |k: u64| ((k >> shift) as usize) & (BUCKETS - 1);
+            let digit = |k: K| ((k >> shift).low_u64() as usize) & (BUCKETS - 1);
             let mut offsets = [0usize; BUCKETS];
             for &(k, _) in &pairs {
                 offsets[digit(k)] += 1;
@@ -88,7 +100,7 @@ impl KeySorter {
     /// per moved key.
     pub fn sort_moved(
         &mut self,
-        keys: &mut [u64],
+        keys: &mut [K],
         moved: &[u32],
         order: &mut Vec<u32>,
     ) -> Option<bool> {
@@ -103,7 +115,7 @@ impl KeySorter {
             let starts = [0].into_iter().chain(moved.iter().map(|&m| m as usize + 1));
             starts.zip(ends).filter(|(s, e)| s < e).map(|(s, e)| s..e)
         };
-        let mut last = 0;
+        let mut last = K::ZERO;
         for run in runs() {
             let run = &keys[run];
             if run[0] < last || !run.windows(2).all(|w| w[0] <= w[1]) {
@@ -158,8 +170,7 @@ impl KeySorter {
 
     /// Bytes held by the scratch buffers.
     pub fn allocated_bytes(&self) -> usize {
-        self.moved_keys.capacity() * size_of::<u64>()
-            + self.moved_order.capacity() * size_of::<u32>()
+        self.moved_keys.capacity() * size_of::<K>() + self.moved_order.capacity() * size_of::<u32>()
     }
 }
 
@@ -167,7 +178,7 @@ impl KeySorter {
 /// pair is greater than `pair`, searched from the end by doubling steps and
 /// then bisection: the moved keys are merged from the back, so the answer
 /// is usually near the end.
-fn first_greater(keys: &[u64], order: &[u32], pair: (u64, u32)) -> usize {
+fn first_greater<K: CellKey>(keys: &[K], order: &[u32], pair: (K, u32)) -> usize {
     let greater = |i: usize| (keys[i], order[i]) > pair;
     // Invariant: every position from `hi` on holds a greater pair.
     let mut hi = keys.len();
@@ -199,11 +210,11 @@ mod tests {
     use super::*;
     use crate::random::SplitMix64;
 
-    fn check(keys: Vec<u64>) {
+    fn check<K: CellKey>(keys: Vec<K>) {
         let mut sorted = keys.clone();
         let mut order = Vec::new();
         KeySorter::default().sort(&mut sorted, &mut order);
-        let mut expected: Vec<(u64, u32)> = keys.iter().copied().zip(0..).collect();
+        let mut expected: Vec<(K, u32)> = keys.iter().copied().zip(0..).collect();
         expected.sort(); // (key, index): ties keep their original order
         assert_eq!(sorted, expected.iter().map(|p| p.0).collect::<Vec<_>>());
         assert_eq!(order, expected.iter().map(|p| p.1).collect::<Vec<_>>());
@@ -219,10 +230,56 @@ mod tests {
     }
 
     #[test]
+    fn wide_keys_sort_stably_and_match_the_standard_sort() {
+        let mut rng = SplitMix64::new(0x0bad_5eed_1234_5678);
+        let mut next = || (rng.next_u64() as u128) << 64 | rng.next_u64() as u128;
+        check((0..5000).map(|_| next() >> 2).collect());
+        check((0..5000).map(|_| next() % 17).collect());
+        // Keys that differ only above bit 64, or only in the top digit.
+        check((0..5000).map(|_| (next() % 5) << 100 | 7).collect());
+        check(
+            (0..5000)
+                .map(|_| (next() % 3) << 120 | (next() % 4) << 60)
+                .collect(),
+        );
+        check(vec![(1u128 << 126) - 1, 0, 1 << 64, (1 << 64) - 1]);
+    }
+
+    #[test]
+    fn sorting_moved_wide_keys_matches_the_full_sort() {
+        let mut rng = SplitMix64::new(0x2545_f491_4f6c_dd1d);
+        let mut next = || rng.next_u64();
+        let mut sorter = KeySorter::<u128>::default();
+        for round in 0..30 {
+            let n = 1 + (next() % 3000) as usize;
+            let shift = (round * 4) % 120;
+            let mut old: Vec<u128> = (0..n).map(|_| ((next() % 64) as u128) << shift).collect();
+            old.sort();
+            let mut keys = old.clone();
+            let mut moved = Vec::new();
+            for (i, k) in keys.iter_mut().enumerate() {
+                if next() % 8 == 0 {
+                    *k = ((next() % 64) as u128) << shift;
+                    moved.push(i as u32);
+                }
+            }
+            let (mut expected, mut expected_order) = (keys.clone(), Vec::new());
+            let changed = KeySorter::default().sort(&mut expected, &mut expected_order);
+            let mut order = Vec::new();
+            assert_eq!(
+                sorter.sort_moved(&mut keys, &moved, &mut order),
+                Some(changed)
+            );
+            assert_eq!(keys, expected);
+            assert_eq!(order, expected_order);
+        }
+    }
+
+    #[test]
     fn sorting_the_moved_keys_matches_the_full_sort() {
         let mut rng = SplitMix64::new(0x9e37_79b9_7f4a_7c15);
         let mut next = || rng.next_u64();
-        let mut sorter = KeySorter::default();
+        let mut sorter = KeySorter::<u64>::default();
         for round in 0..50 {
             let n = 1 + (next() % 3000) as usize;
             let mut old: Vec<u64> = (0..n).map(|_| (next() % 64) << (round % 40)).collect();
@@ -275,7 +332,7 @@ mod tests {
 
     #[test]
     fn sorted_input_is_left_alone() {
-        let mut keys = vec![1, 2, 2, 9];
+        let mut keys = vec![1u64, 2, 2, 9];
         let mut order = Vec::new();
         assert!(!KeySorter::default().sort(&mut keys, &mut order));
         assert_eq!(order, [0, 1, 2, 3]);
@@ -283,8 +340,8 @@ mod tests {
 
     #[test]
     fn empty_and_single_inputs_sort() {
-        check(vec![]);
-        check(vec![42]);
+        check::<u64>(vec![]);
+        check::<u64>(vec![42]);
         check(vec![u64::MAX >> 1, 0]);
     }
 }

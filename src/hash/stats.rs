@@ -1,10 +1,11 @@
-//! Consumes a built [`SpatialHash`] (and, optionally, the lookups counted
-//! during a neighbour pass) and produces [`Stats`]: load, probe-length
-//! distributions for hits and misses, collision rates, the longest run of
-//! occupied slots and the particles per cell.
+//! Consumes a built [`SpatialHash`] of either key width (and, optionally,
+//! the lookups counted during a neighbour pass) and produces [`Stats`]:
+//! load, probe-length distributions for hits and misses, collision rates,
+//! the longest run of occupied slots and the particles per cell.
 
-use super::SpatialHash;
-use super::table::CellTable;
+use super::morton::CellKey;
+use super::table::{CellTable, Slot};
+use super::{SpatialHash, each_width};
 
 /// A distribution of probe lengths: `counts[k]` events read `k + 1` slots.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -181,7 +182,7 @@ impl Stats {
     /// Scans `hash` (read only); `lookups` are the counts of the neighbour
     /// pass over the same hash, if any.
     pub fn scan(hash: &SpatialHash, lookups: Option<LookupCounts>) -> Stats {
-        let mut stats = Stats::of_table(hash.table());
+        let mut stats = each_width!(hash, h => Stats::of_table(h.table()));
         let starts = hash.starts();
         for w in starts.windows(2) {
             let n = (w[1] - w[0]) as usize;
@@ -195,10 +196,10 @@ impl Stats {
     }
 
     /// The figures of `table` alone (no particle counts, no lookups).
-    pub fn of_table(table: &CellTable) -> Stats {
+    pub fn of_table<K: CellKey>(table: &CellTable<K>) -> Stats {
         let slots = table.slots();
         let mut inserts = ProbeHistogram::default();
-        for slot in slots.iter().filter(|s| s.key != super::table::EMPTY) {
+        for slot in slots.iter().filter(|s| s.key != K::EMPTY) {
             let (found, probes) = table.find_counting(slot.key);
             debug_assert!(found.is_some());
             inserts.record(probes);
@@ -276,9 +277,9 @@ impl Stats {
 
 /// The longest run of consecutive occupied slots of `table`, counting a run
 /// that wraps from the last slot to the first as one.
-pub fn longest_cluster(table: &CellTable) -> usize {
+pub fn longest_cluster<K: CellKey>(table: &CellTable<K>) -> usize {
     let slots = table.slots();
-    let occupied = |s: &super::table::Slot| s.key != super::table::EMPTY;
+    let occupied = |s: &Slot<K>| s.key != K::EMPTY;
     // Start the scan just after a free slot (there always is one), so a
     // run that wraps around is counted whole.
     let Some(free) = slots.iter().position(|s| !occupied(s)) else {

@@ -1,10 +1,14 @@
 //! Consumes the sorted runs of equal cell keys and produces an open-addressed
-//! table that maps each occupied cell's Morton key to its particle range.
+//! table that maps each occupied cell's Morton key (either width,
+//! [`CellKey`]) to its particle range.
 
 use std::ops::Range;
 
-/// Marks a free slot. Morton keys never set bit 63 (see
-/// [`crate::hash::morton`]), so no cell key equals it.
+use super::morton::{CellKey, fmix64};
+
+/// Marks a free slot of a narrow table ([`CellKey::EMPTY`] for either
+/// width). Morton keys never set bit 63 (see [`crate::hash::morton`]), so no
+/// cell key equals it.
 pub const EMPTY: u64 = u64::MAX;
 
 /// The smallest capacity a table has, so that the shift of the Fibonacci
@@ -16,22 +20,23 @@ pub const MIN_CAPACITY: usize = 8;
 pub const MAX_LOAD_LIMIT: f64 = 0.95;
 
 /// One slot: a cell key and the half-open range `start..end` of the
-/// cell-sorted particles that lie in that cell. 16 bytes, so a probe reads one
+/// cell-sorted particles that lie in that cell. 16 bytes with narrow keys,
+/// 32 with wide ones (a `u128` is 16-byte aligned), so a probe reads one
 /// slot from one cache line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(C)]
-pub struct Slot {
-    /// Morton key of the cell, or [`EMPTY`].
-    pub key: u64,
+pub struct Slot<K: CellKey = u64> {
+    /// Morton key of the cell, or [`CellKey::EMPTY`].
+    pub key: K,
     /// Index of the cell's first particle.
     pub start: u32,
     /// One past the cell's last particle.
     pub end: u32,
 }
 
-impl Slot {
-    const FREE: Slot = Slot {
-        key: EMPTY,
+impl<K: CellKey> Slot<K> {
+    const FREE: Slot<K> = Slot {
+        key: K::EMPTY,
         start: 0,
         end: 0,
     };
@@ -44,10 +49,13 @@ pub enum HashFunction {
     /// The low bits of the Morton key itself (what the course code's binning
     /// does): perfect for one dense block, poor when keys share low bits.
     Masked,
-    /// Multiplicative (Fibonacci) hashing: the high bits of `key * 2^64/phi`.
+    /// Multiplicative (Fibonacci) hashing: the high bits of `key * 2^64/phi`
+    /// (wide keys: of `key * 2^128/phi` modulo `2^128`, a 128-bit multiply,
+    /// so that every bit of the key reaches the home slot).
     #[default]
     Fibonacci,
-    /// The 64-bit finaliser of MurmurHash3 (`fmix64`), then masked.
+    /// The 64-bit finaliser of MurmurHash3 (`fmix64`), then masked (wide
+    /// keys: of [`CellKey::fold`]).
     Murmur,
     /// ahash's `RandomState` with fixed seeds (so runs are reproducible),
     /// then masked.
@@ -90,24 +98,16 @@ impl HashFunction {
 
     /// The home slot of `key` in a table of `2^bits` slots.
     #[inline]
-    pub fn home(self, key: u64, bits: u32) -> usize {
+    pub fn home<K: CellKey>(self, key: K, bits: u32) -> usize {
         debug_assert!((3..64).contains(&bits));
         let mask = (1u64 << bits) - 1;
         (match self {
-            HashFunction::Masked => key & mask,
-            HashFunction::Fibonacci => key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - bits),
-            HashFunction::Murmur => {
-                let mut x = key;
-                x ^= x >> 33;
-                x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
-                x ^= x >> 33;
-                x = x.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
-                x ^= x >> 33;
-                x & mask
-            }
+            HashFunction::Masked => key.low_u64() & mask,
+            HashFunction::Fibonacci => key.fibonacci(bits),
+            HashFunction::Murmur => fmix64(key.fold()) & mask,
             HashFunction::Ahash => AHASH.hash_one(key) & mask,
             HashFunction::Teschner => {
-                let c = crate::hash::morton::decode(key);
+                let c = key.decode();
                 ((c.x as u64).wrapping_mul(73_856_093)
                     ^ (c.y as u64).wrapping_mul(19_349_663)
                     ^ (c.z as u64).wrapping_mul(83_492_791))
@@ -179,21 +179,22 @@ impl Default for TableConfig {
 ///   stops, and a probe for a present key meets it first (keys are never
 ///   removed, so no tombstones exist). Both probe sequences visit every slot
 ///   of a power-of-two table, so neither can cycle without reaching one;
-/// - each key is stored once; keys are Morton codes (21 bits per axis, bias
-///   `2^20`, bit 63 clear, see [`crate::hash::morton`]);
+/// - each key is stored once; keys are Morton codes (`u64`: 21 bits per
+///   axis, bias `2^20`, bit 63 clear; `u128`: 42 bits per axis, bias
+///   `2^41`, bits 126 and 127 clear; see [`crate::hash::morton`]);
 /// - capacity depends only on `len` and `max_load`, never on the extent of
 ///   the domain: memory follows the number of occupied cells, which is at most
 ///   the number of particles.
 #[derive(Clone, Debug)]
-pub struct CellTable {
-    slots: Vec<Slot>,
+pub struct CellTable<K: CellKey = u64> {
+    slots: Vec<Slot<K>>,
     mask: usize,
     bits: u32,
     len: usize,
     config: TableConfig,
 }
 
-impl CellTable {
+impl<K: CellKey> CellTable<K> {
     /// An empty table of [`MIN_CAPACITY`] slots.
     pub fn new(config: TableConfig) -> Self {
         assert!(
@@ -232,7 +233,7 @@ impl CellTable {
 
     /// Empties the table, sizes it for `cells` entries and inserts them.
     /// Each item is `(key, start, end)`; keys must be distinct.
-    pub fn rebuild(&mut self, cells: usize, entries: impl IntoIterator<Item = (u64, u32, u32)>) {
+    pub fn rebuild(&mut self, cells: usize, entries: impl IntoIterator<Item = (K, u32, u32)>) {
         self.reset(Self::capacity_for(cells, self.config.max_load));
         for (key, start, end) in entries {
             self.insert(key, start..end);
@@ -251,7 +252,7 @@ impl CellTable {
         &mut self,
         capacity: usize,
         cells: usize,
-        entries: impl IntoIterator<Item = (u64, u32, u32)>,
+        entries: impl IntoIterator<Item = (K, u32, u32)>,
     ) {
         assert!(
             capacity.is_power_of_two() && capacity >= MIN_CAPACITY,
@@ -275,9 +276,12 @@ impl CellTable {
     /// # Panics
     /// When the key is already present or the table has no room left under
     /// `max_load` (callers size it with [`CellTable::rebuild`]).
-    pub fn insert(&mut self, key: u64, range: Range<u32>) -> usize {
-        debug_assert_ne!(key, EMPTY, "EMPTY is not a key");
-        debug_assert!(key >> 63 == 0, "Morton keys never set bit 63");
+    pub fn insert(&mut self, key: K, range: Range<u32>) -> usize {
+        debug_assert_ne!(key, K::EMPTY, "EMPTY is not a key");
+        debug_assert!(
+            key >> (3 * K::BITS_PER_AXIS) == K::ZERO,
+            "Morton keys never set the bits above 3 per axis"
+        );
         assert!(
             self.len < self.mask,
             "table full: {} of {} slots",
@@ -288,7 +292,7 @@ impl CellTable {
         for i in 0..=self.mask {
             let s = self.config.probing.slot(home, i, self.mask);
             let slot = &mut self.slots[s];
-            if slot.key == EMPTY {
+            if slot.key == K::EMPTY {
                 *slot = Slot {
                     key,
                     start: range.start,
@@ -297,7 +301,7 @@ impl CellTable {
                 self.len += 1;
                 return i + 1;
             }
-            assert_ne!(slot.key, key, "key {key:#x} inserted twice");
+            assert_ne!(slot.key, key, "key {key:?} inserted twice");
         }
         unreachable!("a table with a free slot always has room: the probe visits every slot")
     }
@@ -305,7 +309,7 @@ impl CellTable {
     /// The particle range of the cell `key`, or `None` when it holds no
     /// particle.
     #[inline]
-    pub fn find(&self, key: u64) -> Option<Range<u32>> {
+    pub fn find(&self, key: K) -> Option<Range<u32>> {
         debug_assert!(self.len < self.slots.len(), "a free slot ends every miss");
         let home = self.config.hash.home(key, self.bits);
         let mut i = 0;
@@ -314,7 +318,7 @@ impl CellTable {
             if slot.key == key {
                 return Some(slot.start..slot.end);
             }
-            if slot.key == EMPTY {
+            if slot.key == K::EMPTY {
                 return None;
             }
             i += 1;
@@ -323,7 +327,7 @@ impl CellTable {
     }
 
     /// Like [`CellTable::find`], and also the number of slots it read.
-    pub fn find_counting(&self, key: u64) -> (Option<Range<u32>>, usize) {
+    pub fn find_counting(&self, key: K) -> (Option<Range<u32>>, usize) {
         let home = self.config.hash.home(key, self.bits);
         let mut i = 0;
         loop {
@@ -331,7 +335,7 @@ impl CellTable {
             if slot.key == key {
                 return (Some(slot.start..slot.end), i + 1);
             }
-            if slot.key == EMPTY {
+            if slot.key == K::EMPTY {
                 return (None, i + 1);
             }
             i += 1;
@@ -339,12 +343,12 @@ impl CellTable {
     }
 
     /// Every slot, free ones included, for read-only scans.
-    pub fn slots(&self) -> &[Slot] {
+    pub fn slots(&self) -> &[Slot<K>] {
         &self.slots
     }
 
     /// The home slot of `key` in this table.
-    pub fn home(&self, key: u64) -> usize {
+    pub fn home(&self, key: K) -> usize {
         self.config.hash.home(key, self.bits)
     }
 
@@ -375,7 +379,7 @@ impl CellTable {
 
     /// Bytes of the slot array.
     pub fn allocated_bytes(&self) -> usize {
-        self.slots.capacity() * std::mem::size_of::<Slot>()
+        self.slots.capacity() * std::mem::size_of::<Slot<K>>()
     }
 }
 
@@ -411,7 +415,7 @@ mod tests {
 
     #[test]
     fn empty_table_finds_nothing_and_keeps_min_capacity() {
-        let mut t = CellTable::new(TableConfig::default());
+        let mut t = CellTable::<u64>::new(TableConfig::default());
         t.rebuild(0, std::iter::empty());
         assert_eq!(t.capacity(), MIN_CAPACITY);
         assert!(t.is_empty());
@@ -422,7 +426,7 @@ mod tests {
 
     #[test]
     fn one_cell_is_found_and_its_neighbours_are_not() {
-        let mut t = CellTable::new(TableConfig::default());
+        let mut t = CellTable::<u64>::new(TableConfig::default());
         t.rebuild(1, [(42, 0, 3)]);
         assert_eq!(t.find(42), Some(0..3));
         assert_eq!(t.find(41), None);
@@ -503,18 +507,52 @@ mod tests {
     }
 
     #[test]
+    fn wide_keys_are_found_with_every_hash_and_probing() {
+        use crate::hash::morton::CellKey;
+        use glam::I64Vec3;
+        for hash in HashFunction::ALL {
+            for probing in [Probing::Linear, Probing::Quadratic] {
+                let mut t = CellTable::<u128>::new(TableConfig {
+                    hash,
+                    probing,
+                    max_load: 0.5,
+                });
+                // A block of cells far beyond the narrow range, and its mirror.
+                let far = I64Vec3::new(1 << 29, -(1 << 29), 5 << 26);
+                let cells: Vec<I64Vec3> = (0..512)
+                    .map(|n| I64Vec3::new(n % 8, (n / 8) % 8, n / 64))
+                    .flat_map(|c| [far + c, -far - c])
+                    .collect();
+                let keys: Vec<u128> = cells.iter().map(|&c| u128::encode_unchecked(c)).collect();
+                t.rebuild(
+                    keys.len(),
+                    keys.iter()
+                        .enumerate()
+                        .map(|(i, &k)| (k, i as u32, i as u32 + 1)),
+                );
+                assert_eq!(size_of::<Slot<u128>>(), 32);
+                for (i, &k) in keys.iter().enumerate() {
+                    assert_eq!(t.find(k), Some(i as u32..i as u32 + 1), "{hash:?}");
+                }
+                let outside = u128::encode_unchecked(far + I64Vec3::splat(8));
+                assert_eq!(t.find(outside), None, "{hash:?}");
+            }
+        }
+    }
+
+    #[test]
     fn capacity_follows_cells_and_max_load() {
-        assert_eq!(CellTable::capacity_for(0, 0.5), MIN_CAPACITY);
-        assert_eq!(CellTable::capacity_for(4, 0.5), 8);
-        assert_eq!(CellTable::capacity_for(5, 0.5), 16);
-        assert_eq!(CellTable::capacity_for(1000, 0.95), 2048);
-        assert_eq!(CellTable::capacity_for(1000, 0.1), 16384);
+        assert_eq!(CellTable::<u64>::capacity_for(0, 0.5), MIN_CAPACITY);
+        assert_eq!(CellTable::<u64>::capacity_for(4, 0.5), 8);
+        assert_eq!(CellTable::<u64>::capacity_for(5, 0.5), 16);
+        assert_eq!(CellTable::<u64>::capacity_for(1000, 0.95), 2048);
+        assert_eq!(CellTable::<u64>::capacity_for(1000, 0.1), 16384);
     }
 
     #[test]
     #[should_panic(expected = "inserted twice")]
     fn inserting_a_key_twice_panics() {
-        let mut t = CellTable::new(TableConfig::default());
+        let mut t = CellTable::<u64>::new(TableConfig::default());
         t.insert(9, 0..1);
         t.insert(9, 1..2);
     }
@@ -524,6 +562,9 @@ mod tests {
         for hash in HashFunction::ALL {
             for bits in 3..30 {
                 for key in [0u64, 1, 12345, (1 << 63) - 1] {
+                    assert!(hash.home(key, bits) < (1 << bits));
+                }
+                for key in [0u128, 1, 1 << 64, (1 << 126) - 1] {
                     assert!(hash.home(key, bits) < (1 << bits));
                 }
             }

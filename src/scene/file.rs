@@ -127,6 +127,10 @@ pub struct HashFile {
     pub function: Option<HashFunction>,
     pub probing: Option<Probing>,
     pub max_load: Option<S<f64>>,
+    /// `"auto"`, `"64"` or `"128"` (or the numbers 64 and 128, as `--set
+    /// hash.key=128` gives): checked by hand, so that the message can name
+    /// the choices.
+    pub key: Option<S<toml::Value>>,
 }
 
 /// `[output]`.

@@ -21,9 +21,9 @@ use glam::DVec3;
 use serde::Deserialize;
 
 use crate::error::SceneError;
-use crate::hash::CellGeometry;
 pub use crate::hash::CellSize;
 use crate::hash::table::TableConfig;
+use crate::hash::{CellGeometry, KeyWidth};
 use crate::solids::Solid;
 use crate::sources::Emitter;
 use file::{S, SceneFile, ShapeName};
@@ -319,6 +319,10 @@ pub struct Scene {
     pub domain: Domain,
     /// Hash function, probing and maximum load of the cell table.
     pub hash: TableConfig,
+    /// Width of the cell keys (`hash.key`), chosen at load: 64 bits where
+    /// the domain fits them, else 128.
+    #[serde(default)]
+    pub key: KeyWidth,
     /// The fluid bodies, in file order.
     pub bodies: Vec<Body>,
     /// The obstacles, in file order.
@@ -402,13 +406,20 @@ impl Scene {
     }
 
     /// The cells of this scene's spatial hash, for the search radius
-    /// `h (1 + skin)`.
+    /// `h (1 + skin)`, with the scene's key width.
     pub fn cell_geometry(&self) -> CellGeometry {
+        self.cell_geometry_for(self.support_radius * (1.0 + self.skin))
+    }
+
+    /// The scene's cells for the search radius `radius` (m): anchored at
+    /// the domain's centre, with its cell size and key width.
+    pub fn cell_geometry_for(&self, radius: f64) -> CellGeometry {
         CellGeometry::new(
             0.5 * (self.domain.min + self.domain.max),
-            self.support_radius * (1.0 + self.skin),
+            radius,
             self.cell_size,
         )
+        .with_key(self.key)
     }
 
     /// The step count after which frame `frame` is written, for a

@@ -15,7 +15,7 @@ use super::{
 };
 use crate::error::SceneError;
 use crate::hash::table::{MAX_LOAD_LIMIT, TableConfig};
-use crate::hash::{CellGeometry, CellSize, morton};
+use crate::hash::{CellGeometry, CellSize, KeyWidth, WIDE_CELL_LIMIT, WIDE_MAX_CELLS, morton};
 use crate::sources::Emitter;
 
 /// The checks of one scene text, with its source for error places.
@@ -144,8 +144,8 @@ impl Validator<'_> {
         let cadence = self.cadence(f.steps_per_frame, f.frame_interval)?;
         let domain_span = f.domain.as_ref().map(|d| d.span());
         let domain = self.domain(f.domain)?;
-        let hash = self.hash(f.hash)?;
-        self.check_hash_fits(&domain, domain_span, h, cell_size)?;
+        let (hash, key_choice) = self.hash(f.hash)?;
+        let key = self.key_width(&domain, domain_span, h, cell_size, key_choice)?;
         if lattice == Lattice::Course {
             self.check_course_lattice(&domain, spacing, lattice_span)?;
         }
@@ -191,6 +191,7 @@ impl Validator<'_> {
             cadence,
             domain,
             hash,
+            key,
             bodies,
             solids,
             emitters,
@@ -325,13 +326,33 @@ impl Validator<'_> {
         }
     }
 
-    /// `[hash]`: function, probing and maximum load of the cell table.
-    fn hash(&self, hf: Option<S<HashFile>>) -> Result<TableConfig, SceneError> {
+    /// `[hash]`: function, probing and maximum load of the cell table, and
+    /// the key width asked for (`None` for `"auto"`).
+    fn hash(&self, hf: Option<S<HashFile>>) -> Result<(TableConfig, Option<KeyWidth>), SceneError> {
         let defaults = TableConfig::default();
         let Some(hf) = hf else {
-            return Ok(defaults);
+            return Ok((defaults, None));
         };
         let hf = hf.into_inner();
+        let key = match hf.key {
+            None => None,
+            Some(k) => {
+                let span = k.span();
+                match k.get_ref() {
+                    toml::Value::String(s) if s == "auto" => None,
+                    toml::Value::String(s) if s == "64" => Some(KeyWidth::Narrow),
+                    toml::Value::String(s) if s == "128" => Some(KeyWidth::Wide),
+                    toml::Value::Integer(64) => Some(KeyWidth::Narrow),
+                    toml::Value::Integer(128) => Some(KeyWidth::Wide),
+                    v => {
+                        return Err(self.error(
+                            span,
+                            format!("`hash.key` must be \"auto\", \"64\" or \"128\", got {v}"),
+                        ));
+                    }
+                }
+            }
+        };
         let max_load = match hf.max_load {
             None => defaults.max_load,
             Some(m) => {
@@ -345,35 +366,58 @@ impl Validator<'_> {
                 x
             }
         };
-        Ok(TableConfig {
+        let config = TableConfig {
             hash: hf.function.unwrap_or(defaults.hash),
             probing: hf.probing.unwrap_or(defaults.probing),
             max_load,
-        })
+        };
+        Ok((config, key))
     }
 
-    /// Checks that every cell of the domain has a Morton key.
-    fn check_hash_fits(
+    /// The width of the cell keys: 64 bits when every cell of the domain
+    /// (at the smallest cells a run uses, of radius `h`) has a narrow key
+    /// and 128 was not asked for, else 128 when it has a wide one and 64
+    /// was not asked for; otherwise an error naming the axis and the limit.
+    fn key_width(
         &self,
         domain: &Domain,
         span: Option<Range<usize>>,
         h: f64,
         cell_size: CellSize,
-    ) -> Result<(), SceneError> {
-        let geometry = CellGeometry::new(0.5 * (domain.min + domain.max), h, cell_size);
-        let Err((axis, coordinate, cell)) = geometry.check_box(domain.min, domain.max) else {
-            return Ok(());
+        asked: Option<KeyWidth>,
+    ) -> Result<KeyWidth, SceneError> {
+        let narrow = CellGeometry::new(0.5 * (domain.min + domain.max), h, cell_size);
+        let fits = |g: CellGeometry| g.check_box(domain.min, domain.max);
+        let width = match (asked, fits(narrow)) {
+            (Some(w), _) => w,
+            (None, Ok(())) => return Ok(KeyWidth::Narrow),
+            (None, Err(_)) => KeyWidth::Wide,
+        };
+        let geometry = narrow.with_key(width);
+        let Err((axis, coordinate, cell)) = fits(geometry) else {
+            return Ok(width);
+        };
+        let limit = match width {
+            KeyWidth::Narrow => format!(
+                "64-bit keys hold {} cells per axis (cells {} to {} around the domain centre, \
+                 one kept free on each side); leave `hash.key` at \"auto\" for 128-bit keys,",
+                1u64 << morton::BITS_PER_AXIS,
+                morton::MIN_CELL + 1,
+                morton::MAX_CELL - 1
+            ),
+            KeyWidth::Wide => format!(
+                "128-bit keys reach {WIDE_MAX_CELLS} cells per axis (cells {} to \
+                 {WIDE_CELL_LIMIT} around the domain centre, where f64 cell coordinates stay \
+                 exact enough);",
+                -WIDE_CELL_LIMIT
+            ),
         };
         let message = format!(
             "the domain is too large for the spatial hash: on axis {}, {} m lies in cell {cell} \
-             of side {} m, but the Morton key holds {} cells per axis (cells {} to {} around \
-             the domain centre, one kept free on each side); use a smaller domain or a larger `h`",
+             of side {} m, but {limit} use a smaller domain or a larger `h`",
             ["x", "y", "z"][axis],
             Num(coordinate),
             Num(geometry.cell_side),
-            1u64 << morton::BITS_PER_AXIS,
-            morton::MIN_CELL + 1,
-            morton::MAX_CELL - 1
         );
         Err(self.at_or_general(span, message))
     }

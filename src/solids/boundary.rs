@@ -17,9 +17,10 @@
 //!   a no-slip solid adds the artificial viscosity of the pair against the
 //!   solid's velocity (eq. 11).
 //!
-//! Samples are sorted once by the Morton key of their cell and their
-//! occupied cells stored in a [`CellTable`] like the fluid's: memory follows
-//! the solids' surface, never the domain.
+//! Samples are sorted once by the Morton key of their cell (of the width
+//! the fluid's cells have) and their occupied cells stored in a
+//! [`CellTable`] like the fluid's: memory follows the solids' surface, never
+//! the domain.
 
 use std::ops::Range;
 
@@ -28,7 +29,7 @@ use rayon::prelude::*;
 
 use super::{Motion, Solid};
 use crate::hash::table::{CellTable, TableConfig};
-use crate::hash::{CellGeometry, morton, table_runs};
+use crate::hash::{CellGeometry, CellKey, KeyWidth, table_runs};
 use crate::kernel::{CourseKernel, WendlandKernel};
 
 /// Fluid particles per parallel task of the boundary search.
@@ -152,15 +153,78 @@ pub struct Boundary {
     /// The samples of the moving solids at time 0, for [`Boundary::move_to`]
     /// (empty when every solid is static).
     moving: Moving,
-    cells: Vec<u64>,
-    starts: Vec<u32>,
-    table: CellTable,
+    cells: SampleTable,
     /// The box holding every sample, widened by the search radius: fluid
     /// particles outside it have no boundary neighbour.
     reach: (DVec3, DVec3),
     rest_density: f32,
     lists: Vec<Lists>,
     len: usize,
+}
+
+/// The samples' occupied cells, keyed with the fluid's key width.
+#[derive(Clone, Debug)]
+enum SampleTable {
+    Narrow(SampleCells<u64>),
+    Wide(SampleCells<u128>),
+}
+
+/// Cell `c` is `cells[c]` with samples `starts[c]..starts[c + 1]`, and
+/// `table.find(cells[c])` returns that range.
+#[derive(Clone, Debug)]
+struct SampleCells<K: CellKey> {
+    cells: Vec<K>,
+    starts: Vec<u32>,
+    table: CellTable<K>,
+}
+
+impl<K: CellKey> SampleCells<K> {
+    fn new() -> Self {
+        SampleCells {
+            cells: Vec::new(),
+            starts: Vec::new(),
+            table: CellTable::new(TableConfig::default()),
+        }
+    }
+
+    /// Sorts the samples (position, tag, origin) by the key of their cell,
+    /// stably (samples of one cell keep their creation order), and builds
+    /// the table of their cells.
+    fn lay_out(
+        &mut self,
+        geometry: &CellGeometry,
+        samples: Vec<(DVec3, u32, u32)>,
+    ) -> Vec<(DVec3, u32, u32)> {
+        let mut keyed: Vec<(K, (DVec3, u32, u32))> = samples
+            .into_iter()
+            .map(|s| (geometry.key_of::<K>(s.0), s))
+            .collect();
+        keyed.sort_by_key(|s| s.0);
+        let keys: Vec<K> = keyed.iter().map(|s| s.0).collect();
+        table_runs(&keys, &mut self.cells, &mut self.starts, &mut self.table);
+        keyed.into_iter().map(|s| s.1).collect()
+    }
+
+    /// The sample ranges of the 27 cells around the cell of `x`, in the
+    /// fixed z, y, x order (empty for cells without samples).
+    #[inline]
+    fn around(&self, geometry: &CellGeometry, x: DVec3) -> [Range<u32>; 27] {
+        let key = geometry.key_of::<K>(x);
+        std::array::from_fn(|n| {
+            let o = [
+                (n % 3) as i8 - 1,
+                ((n / 3) % 3) as i8 - 1,
+                (n / 9) as i8 - 1,
+            ];
+            self.table.find(key.offset_unchecked(o)).unwrap_or(0..0)
+        })
+    }
+
+    fn allocated_bytes(&self) -> usize {
+        self.cells.capacity() * size_of::<K>()
+            + self.starts.capacity() * 4
+            + self.table.allocated_bytes()
+    }
 }
 
 /// What a boundary with moving solids needs to lay its samples out again
@@ -212,9 +276,10 @@ impl Boundary {
             velocity: Vec::new(),
             no_slip: solids.iter().map(|s| s.no_slip).collect(),
             moving: Moving::default(),
-            cells: Vec::new(),
-            starts: Vec::new(),
-            table: CellTable::new(TableConfig::default()),
+            cells: match geometry.key {
+                KeyWidth::Narrow => SampleTable::Narrow(SampleCells::new()),
+                KeyWidth::Wide => SampleTable::Wide(SampleCells::new()),
+            },
             reach: (DVec3::INFINITY, DVec3::NEG_INFINITY),
             rest_density: rest_density as f32,
             lists: Vec::new(),
@@ -283,23 +348,23 @@ impl Boundary {
         mirrors: &[MirrorPlane],
     ) -> Vec<u32> {
         let geometry = self.geometry;
-        let mut keyed: Vec<(u64, DVec3, u32, u32)> = Vec::new();
+        let mut samples_and_images = Vec::new();
         for (i, (p, s)) in samples.enumerate() {
             for (q, tag) in with_images(p, s, mirrors, geometry.radius) {
-                keyed.push((geometry.key_of(q), q, tag, i as u32));
+                samples_and_images.push((q, tag, i as u32));
             }
         }
-        // Stable: samples of one cell keep their creation order.
-        keyed.sort_by_key(|s| s.0);
-        self.position = keyed.iter().map(|s| s.1).collect();
-        self.solid = keyed.iter().map(|s| s.2).collect();
-        let keys: Vec<u64> = keyed.iter().map(|s| s.0).collect();
-        self.build_table(&keys);
-        keyed.iter().map(|s| s.3).collect()
+        let laid = match &mut self.cells {
+            SampleTable::Narrow(c) => c.lay_out(&geometry, samples_and_images),
+            SampleTable::Wide(c) => c.lay_out(&geometry, samples_and_images),
+        };
+        self.position = laid.iter().map(|s| s.0).collect();
+        self.solid = laid.iter().map(|s| s.1).collect();
+        self.update_reach();
+        laid.iter().map(|s| s.2).collect()
     }
 
-    fn build_table(&mut self, keys: &[u64]) {
-        table_runs(keys, &mut self.cells, &mut self.starts, &mut self.table);
+    fn update_reach(&mut self) {
         let (lo, hi) = self
             .position
             .iter()
@@ -334,15 +399,12 @@ impl Boundary {
     /// fixed z, y, x order (empty when `x` is out of reach).
     fn stencil(&self, x: DVec3) -> impl Iterator<Item = Range<u32>> + '_ {
         let inside = x.cmpge(self.reach.0).all() && x.cmple(self.reach.1).all();
-        let key = self.geometry.key_of(x);
-        (0..27).filter(move |_| inside).filter_map(move |n| {
-            let o = [
-                (n % 3) as i8 - 1,
-                ((n / 3) % 3) as i8 - 1,
-                (n / 9) as i8 - 1,
-            ];
-            self.table.find(morton::offset_unchecked(key, o))
-        })
+        let around = match (&self.cells, inside) {
+            (_, false) => std::array::from_fn(|_| 0..0),
+            (SampleTable::Narrow(c), true) => c.around(&self.geometry, x),
+            (SampleTable::Wide(c), true) => c.around(&self.geometry, x),
+        };
+        around.into_iter().filter(|r| !r.is_empty())
     }
 
     /// Number of samples.
@@ -484,9 +546,11 @@ impl Boundary {
     /// with the solids' surface).
     pub fn sample_bytes(&self) -> usize {
         self.position.capacity() * size_of::<DVec3>()
-            + (self.volume.capacity() + self.solid.capacity() + self.starts.capacity()) * 4
-            + self.cells.capacity() * size_of::<u64>()
-            + self.table.allocated_bytes()
+            + (self.volume.capacity() + self.solid.capacity()) * 4
+            + match &self.cells {
+                SampleTable::Narrow(c) => c.allocated_bytes(),
+                SampleTable::Wide(c) => c.allocated_bytes(),
+            }
             + self.velocity.capacity() * size_of::<Vec3>()
             + self.moving.start.capacity() * size_of::<(DVec3, u32)>()
             + self.moving.volume.capacity() * size_of::<f32>()

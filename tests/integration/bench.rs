@@ -5,6 +5,7 @@
 use std::process::Command;
 
 use sparsph::bench::{PointSet, bench_neighbors, points};
+use sparsph::hash::KeyWidth;
 
 /// The directed pairs with `r < 2` on the exact 100^3 unit lattice, as
 /// published with the TreeNSearch comparison (25 463 592), found by the
@@ -13,7 +14,7 @@ use sparsph::bench::{PointSet, bench_neighbors, points};
 fn neighbour_bench_counts_the_published_pairs_on_the_100_cubed_lattice() {
     let lattice = points(PointSet::Lattice, 1_000_000, 1);
     assert_eq!(lattice.len(), 1_000_000);
-    let report = bench_neighbors(PointSet::Lattice, lattice, 2.0, 1, 1);
+    let report = bench_neighbors(PointSet::Lattice, lattice, 2.0, 1, 1, KeyWidth::Narrow);
     assert_eq!(report.pairs, 25_463_592);
     // After the displacement the count is near, not equal: about half of
     // the 5 880 000 pairs at exactly r = 2 move inside.
@@ -25,7 +26,7 @@ fn neighbour_bench_counts_the_published_pairs_on_the_100_cubed_lattice() {
 fn droplets_are_64_balls_of_equal_size() {
     let p = points(PointSet::Droplets, 64 * 1000, 7);
     assert_eq!(p.len(), 64_000);
-    let report = bench_neighbors(PointSet::Droplets, p, 2.0, 1, 7);
+    let report = bench_neighbors(PointSet::Droplets, p, 2.0, 1, 7, KeyWidth::Narrow);
     // A ball of 1000 unit-lattice points: interior points have 32
     // neighbours within r < 2, surface points fewer.
     let per_point = report.pairs as f64 / report.points as f64;

@@ -122,7 +122,7 @@ fn counted_lookups_agree_with_the_table_and_the_cells() {
     sim.count_lookups(true);
     let stats: Stats = sim.hash_stats();
     let lookups = stats.lookups.clone().expect("counted");
-    let cells = sim.hash().cells().len();
+    let cells = sim.hash().cell_count();
     // Every cell is looked up by itself at least once (27 lookups per cell
     // a task meets; a cell split between two tasks is met twice).
     let total = lookups.hits.total() + lookups.misses.total();
@@ -134,7 +134,7 @@ fn counted_lookups_agree_with_the_table_and_the_cells() {
     // Probe lengths are at least 1 and the table's figures are its own.
     assert!(lookups.hits.mean() >= 1.0 && lookups.misses.mean() >= 1.0);
     assert_eq!(stats.cells, cells);
-    assert_eq!(stats.capacity, sim.hash().table().capacity());
+    assert_eq!(stats.capacity, sim.hash().table_capacity());
     assert_eq!(stats.inserts.total(), cells as u64);
     let particles: u64 = stats
         .particles_per_cell

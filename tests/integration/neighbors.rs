@@ -2,9 +2,10 @@
 //! radius, points on cell faces, coincident points, an exact lattice) and
 //! produces checks that the spatial hash and `NeighborLists` find exactly the
 //! directed pairs of a brute-force O(N^2) search with the same `within`
-//! predicate, for both cell sizes, every hash function, both probings and
-//! several maximum loads, and that the cell table maps every occupied cell to
-//! its sorted particle range and nothing else.
+//! predicate, for both cell sizes, every hash function, both probings,
+//! several maximum loads and both key widths (clouds beyond the 64-bit
+//! range with 128-bit keys alone), and that the cell table maps every
+//! occupied cell to its sorted particle range and nothing else.
 
 use std::collections::HashSet;
 
@@ -13,7 +14,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError};
 use sparsph::Particles;
 use sparsph::hash::table::{HashFunction, MIN_CAPACITY, Probing, TableConfig};
-use sparsph::hash::{CellGeometry, CellSize, SpatialHash, morton};
+use sparsph::hash::{CellGeometry, CellHash, CellKey, CellSize, KeyWidth, SpatialHash};
 use sparsph::neighbors::{NeighborLists, skin_travel, within};
 use sparsph::random::SplitMix64;
 
@@ -23,6 +24,7 @@ type Pair = (u32, u32);
 const CELL_SIZES: [CellSize; 2] = [CellSize::H, CellSize::TwoH];
 const PROBINGS: [Probing; 2] = [Probing::Linear, Probing::Quadratic];
 const MAX_LOADS: [f64; 3] = [0.1, 0.5, 0.95];
+const KEY_WIDTHS: [KeyWidth; 2] = [KeyWidth::Narrow, KeyWidth::Wide];
 
 /// Every combination of cell size and table configuration under test.
 fn all_configs() -> Vec<(CellSize, TableConfig)> {
@@ -148,6 +150,19 @@ fn check_hash_state(
     points: &[DVec3],
     what: &str,
 ) {
+    match hash {
+        SpatialHash::Narrow(h) => check_keyed_state(h, particles, points, what),
+        SpatialHash::Wide(h) => check_keyed_state(h, particles, points, what),
+    }
+}
+
+/// [`check_hash_state`] for keys `K`.
+fn check_keyed_state<K: CellKey>(
+    hash: &mut CellHash<K>,
+    particles: &mut Particles,
+    points: &[DVec3],
+    what: &str,
+) {
     let n = points.len();
     let geometry = hash.geometry;
     let mut ids = particles.id.clone();
@@ -167,13 +182,13 @@ fn check_hash_state(
         let cell = geometry.cell_of(x);
         assert_eq!(
             Some(k),
-            morton::encode(cell),
+            K::encode(cell),
             "{what}: key of particle {i} is not the Morton key of its cell {cell}"
         );
     }
 
     // The runs of equal keys, found here independently of `build`.
-    let mut runs: Vec<(u64, u32, u32)> = Vec::new();
+    let mut runs: Vec<(K, u32, u32)> = Vec::new();
     for (i, &k) in keys.iter().enumerate() {
         match runs.last_mut() {
             Some(run) if run.0 == k => run.2 = i as u32 + 1,
@@ -186,7 +201,7 @@ fn check_hash_state(
         runs.len(),
         "{what}: table holds other than the occupied cells"
     );
-    let run_keys: Vec<u64> = runs.iter().map(|r| r.0).collect();
+    let run_keys: Vec<K> = runs.iter().map(|r| r.0).collect();
     assert_eq!(
         hash.cells(),
         run_keys.as_slice(),
@@ -199,36 +214,36 @@ fn check_hash_state(
         starts.as_slice(),
         "{what}: starts are not the runs"
     );
-    let occupied: HashSet<u64> = run_keys.iter().copied().collect();
+    let occupied: HashSet<K> = run_keys.iter().copied().collect();
     for &(k, start, end) in &runs {
         assert_eq!(
             table.find(k),
             Some(start..end),
-            "{what}: range of cell {k:#x}"
+            "{what}: range of cell {k:?}"
         );
-        let cell = morton::decode(k);
+        let cell = k.decode();
         for dz in -1..=1 {
             for dy in -1..=1 {
                 for dx in -1..=1 {
-                    let Some(around) = morton::encode(cell + I64Vec3::new(dx, dy, dz)) else {
+                    let Some(around) = K::encode(cell + I64Vec3::new(dx, dy, dz)) else {
                         continue;
                     };
                     if !occupied.contains(&around) {
                         assert_eq!(
                             table.find(around),
                             None,
-                            "{what}: empty cell {around:#x} found"
+                            "{what}: empty cell {around:?} found"
                         );
                     }
                 }
             }
         }
     }
-    let stored: HashSet<u64> = table
+    let stored: HashSet<K> = table
         .slots()
         .iter()
         .map(|s| s.key)
-        .filter(|&k| k != sparsph::hash::table::EMPTY)
+        .filter(|&k| k != K::EMPTY)
         .collect();
     assert_eq!(
         stored, occupied,
@@ -264,11 +279,16 @@ fn check_hash_state(
     assert_eq!(particles.id, before, "{what}: a second sort reordered");
 }
 
-/// Runs the hash with every configuration on `points` and compares with the
-/// brute force; then reuses one hash and one set of lists of each cell size
-/// and hash function on the first half of the points, which must keep
-/// nothing of the larger build.
+/// Runs the hash with every configuration and both key widths on `points`
+/// and compares with the brute force; then reuses one hash and one set of
+/// lists of each cell size and hash function on the first half of the
+/// points, which must keep nothing of the larger build.
 fn check_every_config(points: &[DVec3], radius: f64, anchor: DVec3) -> Vec<Pair> {
+    check_configs(points, radius, anchor, &KEY_WIDTHS)
+}
+
+/// [`check_every_config`] with keys of the given widths only.
+fn check_configs(points: &[DVec3], radius: f64, anchor: DVec3, widths: &[KeyWidth]) -> Vec<Pair> {
     let expected = brute_force_pairs(points, radius);
     let half = points.len() / 2;
     let expected_half: Vec<Pair> = expected
@@ -276,10 +296,13 @@ fn check_every_config(points: &[DVec3], radius: f64, anchor: DVec3) -> Vec<Pair>
         .copied()
         .filter(|&(i, j)| (i as usize) < half && (j as usize) < half)
         .collect();
-    for (c, (cell_size, config)) in all_configs().into_iter().enumerate() {
-        let geometry = CellGeometry::new(anchor, radius, cell_size);
+    let keyed = widths
+        .iter()
+        .flat_map(|&w| all_configs().into_iter().map(move |c| (w, c)));
+    for (c, (width, (cell_size, config))) in keyed.enumerate() {
+        let geometry = CellGeometry::new(anchor, radius, cell_size).with_key(width);
         let mut hash = SpatialHash::new(geometry, config);
-        let what = format!("{cell_size:?} {config:?} radius {radius} anchor {anchor}");
+        let what = format!("{width:?} {cell_size:?} {config:?} radius {radius} anchor {anchor}");
         let mut lists = NeighborLists::default();
         let reuse = c % (PROBINGS.len() * MAX_LOADS.len()) == 0;
         let (mut particles, found) =
@@ -476,6 +499,23 @@ proptest! {
     }
 
     #[test]
+    fn wide_keys_give_the_brute_force_pairs_near_their_limit_of_2_pow_30_cells(
+        unit in unit_cloud(100..=1500),
+        radius in 0.01..=1.0f64,
+        neighbours in 0.5..24.0f64,
+        direction in vec3(-1.0..1.0),
+    ) {
+        // A cloud up to 2^30 cells of side `h` from the anchor (the wide
+        // keys' limit), far beyond the 2^20 of narrow keys.
+        let side = box_side(unit.len(), radius, neighbours);
+        let cell = CellGeometry::new(DVec3::ZERO, radius, CellSize::H).cell_side;
+        let centre = direction * (cell * (1u64 << 30) as f64 - side);
+        let min = centre - 0.5 * side;
+        let points: Vec<DVec3> = unit.iter().map(|&u| min + u * side).collect();
+        check_configs(&points, radius, DVec3::ZERO, &[KeyWidth::Wide]);
+    }
+
+    #[test]
     fn planted_pairs_just_inside_the_radius_are_found_and_just_outside_are_not(
         plants in plants(PLANTED.len(), 80),
         radius in 0.01..=1.0f64,
@@ -644,16 +684,21 @@ fn lattice_pairs_are_the_lattice_offsets_inside_the_radius_clipped_by_the_bounda
 #[test]
 fn empty_and_single_particle_sets_have_no_pairs_and_an_empty_neighbourhood() {
     for (cell_size, config) in all_configs() {
-        let geometry = CellGeometry::new(DVec3::new(-3.0, 2.0, 1.0), 0.1, cell_size);
-        let mut hash = SpatialHash::new(geometry, config);
-        for points in [vec![], vec![DVec3::new(-3.05, 2.0, 1.0)]] {
-            let (_, found) = hash_pairs(&mut hash, &points);
-            assert!(found.is_empty(), "{cell_size:?} {config:?}: {found:?}");
-            assert_eq!(hash.table().len(), points.len());
-            assert_eq!(
-                hash.table().capacity(),
-                least_capacity(points.len(), config.max_load)
-            );
+        for width in KEY_WIDTHS {
+            let geometry = CellGeometry::new(DVec3::new(-3.0, 2.0, 1.0), 0.1, cell_size);
+            let mut hash = SpatialHash::new(geometry.with_key(width), config);
+            for points in [vec![], vec![DVec3::new(-3.05, 2.0, 1.0)]] {
+                let (_, found) = hash_pairs(&mut hash, &points);
+                assert!(
+                    found.is_empty(),
+                    "{width:?} {cell_size:?} {config:?}: {found:?}"
+                );
+                assert_eq!(hash.cell_count(), points.len());
+                assert_eq!(
+                    hash.table_capacity(),
+                    least_capacity(points.len(), config.max_load)
+                );
+            }
         }
     }
 }

@@ -107,7 +107,7 @@ fn a_skin_that_saves_no_search_is_dropped() {
     for _ in 0..300 {
         sim.step();
     }
-    let side = |sim: &Simulation| sim.hash().geometry.cell_side;
+    let side = |sim: &Simulation| sim.hash().geometry().cell_side;
     let plain = Scene::built_in("dam_break", &["skin=0".into()])
         .unwrap()
         .cell_geometry()

@@ -1,11 +1,13 @@
 //! Consumes sparse scenes (droplets in huge domains, open sides, the Martin
-//! & Moyce column) and produces checks that a domain beyond the Morton
-//! range is refused, that position precision does not depend on where a
+//! & Moyce column) and produces checks that keys are 64-bit where the
+//! domain fits them and 128-bit beyond, that a domain beyond 128-bit keys
+//! (or beyond asked-for 64-bit ones) is refused, that position precision does not depend on where a
 //! droplet is, and that mass, momentum and shape behave as physics
 //! requires. (That memory does not grow with the domain is counted in
 //! `tests/memory.rs`.)
 
 use glam::DVec3;
+use sparsph::hash::KeyWidth;
 use sparsph::measure::surge_front;
 use sparsph::run::advance_to_frame;
 use sparsph::{Scene, Simulation};
@@ -16,12 +18,49 @@ use sparsph::{Scene, Simulation};
 /// offsets that are whole metres are lattice points and moving the droplets
 /// moves their lattice with them.
 fn droplets(side: f64, offset: DVec3) -> Scene {
+    droplets_of(side, offset, Resolution::CENTIMETRE)
+}
+
+/// The resolution of [`droplets_of`]: `h`, spacing and droplet radius (m),
+/// time step (s), and the droplets' downward speed (m/s).
+struct Resolution {
+    h: f64,
+    spacing: f64,
+    radius: f64,
+    dt: f64,
+    fall: f64,
+}
+
+impl Resolution {
+    /// Droplets of radius 0.03 m at `h = 0.01`.
+    const CENTIMETRE: Resolution = Resolution {
+        h: 0.01,
+        spacing: 0.0078125,
+        radius: 0.03,
+        dt: 1e-4,
+        fall: 0.0,
+    };
+    /// Raindrops of radius 0.5 mm at `h = 2e-4` (spacing 2^-13 m), falling
+    /// at 1 m/s: 5 km hold 1.25e7 cells of side `2h`, beyond 64-bit keys.
+    const RAINDROP: Resolution = Resolution {
+        h: 2e-4,
+        spacing: 0.0001220703125,
+        radius: 5e-4,
+        dt: 2e-6,
+        fall: 1.0,
+    };
+}
+
+/// Droplets near `offset` in a cube domain of side `side` (m) centred on
+/// the origin, at resolution `r` (see [`droplets`]).
+fn droplets_of(side: f64, offset: DVec3, r: Resolution) -> Scene {
     let half = 0.5 * side;
     let mut text = format!(
-        "name = \"droplets\"\nh = 0.01\nspacing = 0.0078125\ndt = 1e-4\nlattice = \"exact\"\n\
+        "name = \"droplets\"\nh = {}\nspacing = {}\ndt = {}\nlattice = \"exact\"\n\
          [domain]\nmin = [{}, {}, {}]\nmax = [{}, {}, {}]\nwalls = \"open\"\n",
-        -half, -half, -half, half, half, half
+        r.h, r.spacing, r.dt, -half, -half, -half, half, half, half
     );
+    let scale = r.radius / 0.03;
     for (i, c) in [
         DVec3::new(0.0, 0.0, 0.0),
         DVec3::new(1.5, 0.3, -2.0),
@@ -31,29 +70,82 @@ fn droplets(side: f64, offset: DVec3) -> Scene {
     .iter()
     .enumerate()
     {
-        let c = *c + offset;
+        let c = *c * scale + offset;
         text += &format!(
-            "[[body]]\nshape = \"sphere\"\ncenter = [{}, {}, {}]\nradius = 0.03\n\
-             velocity = [{}, 0.0, 0.0]\n",
+            "[[body]]\nshape = \"sphere\"\ncenter = [{}, {}, {}]\nradius = {}\n\
+             velocity = [{}, {}, 0.0]\n",
             c.x,
             c.y,
             c.z,
-            0.1 * i as f64
+            r.radius,
+            0.1 * i as f64,
+            -r.fall
         );
     }
     Scene::parse(&text, "droplets test scene", "droplets", &[]).unwrap()
 }
 
+/// A scene with one sphere in a domain `height` (m) high, at `h = 0.01`
+/// (cells of 0.02 m), with `extra` lines after `h`.
+fn tall(height: f64, extra: &str) -> String {
+    format!(
+        "h = 0.01\nlattice = \"exact\"\n{extra}[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, {height}, 1.0]\n\
+         [[body]]\nshape = \"sphere\"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\n"
+    )
+}
+
 #[test]
-fn domain_beyond_the_morton_range_is_refused_naming_axis_and_limit() {
-    let text = "h = 0.01\n[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, 60000.0, 1.0]\n\
-                [[body]]\nshape = \"sphere\"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\n";
-    let err = Scene::parse(text, "huge.toml", "huge", &[])
+fn domain_beyond_the_128_bit_key_range_is_refused_naming_axis_and_limit() {
+    // 10^8 m of cells of 0.02 m: 5e9 cells, beyond 2^31 + 1.
+    let err = Scene::parse(&tall(1e8, ""), "huge.toml", "huge", &[])
         .unwrap_err()
         .to_string();
-    assert!(err.starts_with("huge.toml:2:1"), "{err}");
+    assert!(err.starts_with("huge.toml:3:1"), "{err}");
     assert!(err.contains("axis y"), "{err}");
-    assert!(err.contains("2097152 cells per axis"), "{err}");
+    assert!(err.contains("128-bit keys"), "{err}");
+    assert!(err.contains("2147483649 cells per axis"), "{err}");
+}
+
+#[test]
+fn domain_beyond_64_bit_keys_is_refused_when_64_bit_keys_are_asked_for() {
+    // 60 km of cells of 0.02 m: 3e6 cells, beyond 2^21 - 2.
+    for asked in ["\"64\"", "64"] {
+        let text = tall(60_000.0, &format!("[hash]\nkey = {asked}\n"));
+        let err = Scene::parse(&text, "wide.toml", "wide", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("wide.toml:5:1"), "{err}");
+        assert!(err.contains("axis y"), "{err}");
+        assert!(
+            err.contains("64-bit keys hold 2097152 cells per axis"),
+            "{err}"
+        );
+    }
+    let err = Scene::parse(&tall(1.0, "[hash]\nkey = 96\n"), "odd.toml", "odd", &[])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`hash.key` must be \"auto\", \"64\" or \"128\", got 96"),
+        "{err}"
+    );
+}
+
+#[test]
+fn keys_are_64_bit_where_the_domain_fits_them_and_128_bit_beyond() {
+    let parse = |height: f64, extra: &str, set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        Scene::parse(&tall(height, extra), "t.toml", "t", &set)
+            .unwrap()
+            .key
+    };
+    assert_eq!(parse(40_000.0, "", &[]), KeyWidth::Narrow);
+    assert_eq!(parse(60_000.0, "", &[]), KeyWidth::Wide);
+    assert_eq!(parse(1.0, "[hash]\nkey = \"128\"\n", &[]), KeyWidth::Wide);
+    assert_eq!(parse(1.0, "", &["hash.key=128"]), KeyWidth::Wide);
+    assert_eq!(
+        parse(60_000.0, "[hash]\nkey = \"auto\"\n", &[]),
+        KeyWidth::Wide
+    );
 }
 
 /// Largest distance between the displacements (from the start) of the
@@ -128,6 +220,40 @@ fn droplet_falls_the_same_near_the_origin_and_5_km_away() {
     // so the 1e-4 m a droplet falls in the first steps would be lost.
     let x = b0[0].as_vec3();
     assert_eq!(x + glam::Vec3::splat(1e-4), x, "f32 cannot take the step");
+}
+
+#[test]
+fn raindrop_falls_the_same_near_the_origin_and_5_km_away_with_128_bit_keys() {
+    let near = droplets_of(10_000.0, DVec3::ZERO, Resolution::RAINDROP);
+    let far = droplets_of(
+        10_000.0,
+        DVec3::new(4000.0, 2500.0, -3000.0),
+        Resolution::RAINDROP,
+    );
+    let (mut a, mut b) = (Simulation::new(&near), Simulation::new(&far));
+    assert_eq!(a.hash().geometry().key, KeyWidth::Wide);
+    assert_eq!(b.hash().geometry().key, KeyWidth::Wide);
+    assert_eq!(a.particles().len(), b.particles().len(), "same lattice");
+    let (a0, b0) = (start_by_id(&a), start_by_id(&b));
+    let (ca, cb) = (a.centre_of_mass(), b.centre_of_mass());
+    for step in 1..=500 {
+        a.step();
+        b.step();
+        if step == 50 {
+            // 5 km out an ulp is 7.5e-9 spacings, 64 times the share it is
+            // of the centimetre droplets' spacing, and the round-off grows
+            // alike: 2.1e-8 m after 50 steps (1.7e-4 spacings).
+            let gap = displacement_gap(&a, &a0, &b, &b0);
+            assert!(gap < 1e-7, "particles differ by {gap} m after 50 steps");
+        }
+    }
+    let fell = a.centre_of_mass() - ca;
+    let gap = (fell - (b.centre_of_mass() - cb)).length();
+    assert!(gap < COM_TOLERANCE, "centres of mass differ by {gap} m");
+    assert!(
+        fell.y < -9e-4,
+        "fell {fell}: the comparison means something"
+    );
 }
 
 #[test]

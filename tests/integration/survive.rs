@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use glam::DVec3;
 use sparsph::hash::table::TableConfig;
-use sparsph::hash::{CellGeometry, CellSize, SpatialHash};
+use sparsph::hash::{CellGeometry, CellHash, CellSize};
 use sparsph::io::checkpoint;
 use sparsph::io::series::Series;
 use sparsph::io::vtk::read_vtu;
@@ -369,9 +369,9 @@ fn resume_without_a_checkpoint_says_so() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("drop --set"));
 }
 
-fn hash_of(positions: Vec<DVec3>, h: f64) -> (SpatialHash, Particles) {
+fn hash_of(positions: Vec<DVec3>, h: f64) -> (CellHash<u64>, Particles) {
     let geometry = CellGeometry::new(DVec3::ZERO, h, CellSize::H);
-    let mut hash = SpatialHash::new(geometry, TableConfig::default());
+    let mut hash = CellHash::new(geometry, TableConfig::default());
     let mut particles = Particles::at_rest(positions);
     hash.sort(&mut particles);
     hash.build();
@@ -402,7 +402,10 @@ fn the_hash_stays_correct_with_1e5_particles_in_one_cell_or_on_a_line() {
     for (c, w) in hash.cells().iter().zip(hash.starts().windows(2)) {
         assert_eq!(hash.table().find(*c), Some(w[0]..w[1]));
         for i in w[0]..w[1] {
-            assert_eq!(hash.geometry.key_of(particles.position[i as usize]), *c);
+            assert_eq!(
+                hash.geometry.key_of::<u64>(particles.position[i as usize]),
+                *c
+            );
         }
     }
 }

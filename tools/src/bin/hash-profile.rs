@@ -2,8 +2,11 @@
 //! spatial hash on its real cell keys and on hostile key sets: probe
 //! lengths for hits and misses, collision rates and clusters for every hash
 //! function, key order, probing scheme and load factor, beside Knuth's
-//! expectation for random keys; lookup times, hashbrown's included. Prints
-//! a table, and with `--out DIR` writes `hash_profile.csv` and two plots.
+//! expectation for random keys; lookup times, hashbrown's included. Keys
+//! are 64-bit (Morton, Hilbert, row-major) where the cells fit them and
+//! 128-bit Morton keys always (`morton128`), so a wide-keyed scene is
+//! profiled as the simulator keys it. Prints a table, and with `--out DIR`
+//! writes `hash_profile.csv` and two plots.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -16,10 +19,11 @@ use sparsph::Scene;
 use sparsph::Simulation;
 use sparsph::hash::order::KeyOrder;
 use sparsph::hash::profile::{
-    Profile, capacity_for_load, knuth_linear, profile, stencil_lookups, time_lookups,
+    Profile, Variant, capacity_for_load, knuth_linear, profile, profile_keyed, stencil_lookups,
+    time_lookups,
 };
 use sparsph::hash::table::{HashFunction, Probing, TableConfig};
-use sparsph::hash::{CellGeometry, CellSize, morton};
+use sparsph::hash::{CellGeometry, CellKey, CellSize};
 use sparsph::io::vtk::read_vtu;
 use sparsph::random::SplitMix64;
 
@@ -61,7 +65,7 @@ struct KeySet {
 }
 
 fn sorted(name: &str, mut cells: Vec<I64Vec3>) -> KeySet {
-    cells.sort_by_key(|&c| morton::encode_unchecked(c));
+    cells.sort_by_key(|&c| u128::encode_unchecked(c));
     cells.dedup();
     KeySet {
         name: name.into(),
@@ -103,12 +107,7 @@ fn input_cells(args: &Args) -> anyhow::Result<(String, Vec<I64Vec3>, TableConfig
         Scene::built_in(&args.input, &args.set)?
     };
     let sim = Simulation::new(&scene);
-    let cells = sim
-        .hash()
-        .cells()
-        .iter()
-        .map(|&k| morton::decode(k))
-        .collect::<Vec<_>>();
+    let cells = sim.hash().occupied_cells();
     Ok((scene.name.clone(), cells, scene.hash))
 }
 
@@ -143,6 +142,14 @@ fn hostile() -> Vec<KeySet> {
         let centre = I64Vec3::new(x, y, z);
         droplets.extend(cube(4).map(|c| centre + c));
     }
+    // The same droplets spread over 2^31 cells per axis: wide keys only.
+    let far = droplets
+        .iter()
+        .map(|&c| {
+            let d = c.div_euclid(I64Vec3::splat(4));
+            c + d * I64Vec3::new(2047, 2_000_000, 2047)
+        })
+        .collect();
     vec![
         sorted("dense block 16^3", cube(16).collect()),
         sorted("thin sheet 64x1x64", sheet),
@@ -152,24 +159,67 @@ fn hostile() -> Vec<KeySet> {
             "stride-8 lattice (low bits shared)",
             cube(16).map(|c| c * 8).collect(),
         ),
+        sorted("64 droplets of 4^3 over 2^31 cells", far),
     ]
+}
+
+/// How the cells of a set become keys.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Keying {
+    /// 64-bit keys in this order (cells inside the narrow range only).
+    Narrow(KeyOrder),
+    /// 128-bit Morton keys, what wide-keyed scenes use.
+    WideMorton,
+}
+
+impl Keying {
+    fn name(self) -> &'static str {
+        match self {
+            Keying::Narrow(order) => order.name(),
+            Keying::WideMorton => "morton128",
+        }
+    }
+
+    /// Morton keys of either width (the orders the simulator uses).
+    fn is_morton(self) -> bool {
+        matches!(self, Keying::Narrow(KeyOrder::Morton) | Keying::WideMorton)
+    }
+
+    /// Runs one variant over `cells` with these keys.
+    fn profile(self, cells: &[I64Vec3], lookups: &[(I64Vec3, bool)], v: Variant) -> Profile {
+        match self {
+            Keying::Narrow(order) => profile(
+                cells, lookups, order, v.hash, v.probing, v.capacity, v.repeats,
+            ),
+            Keying::WideMorton => profile_keyed(cells, lookups, u128::encode_unchecked, v),
+        }
+    }
+}
+
+/// True when every cell of `cells` and its ring have 64-bit keys.
+fn narrow_fits(cells: &[I64Vec3]) -> bool {
+    cells
+        .iter()
+        .all(|&c| u64::in_range(c - I64Vec3::ONE) && u64::in_range(c + I64Vec3::ONE))
 }
 
 /// One measured variant.
 struct Row {
     set: String,
-    order: KeyOrder,
+    order: Keying,
     hash: HashFunction,
     probing: Probing,
     profile: Profile,
 }
 
-fn variants() -> Vec<(KeyOrder, HashFunction, Probing)> {
+fn variants(narrow: bool) -> Vec<(Keying, HashFunction, Probing)> {
     let mut v = Vec::new();
-    for order in KeyOrder::ALL {
+    let narrow_orders = KeyOrder::ALL.map(Keying::Narrow);
+    let orders = narrow_orders.iter().filter(|_| narrow);
+    for &order in orders.chain(&[Keying::WideMorton]) {
         for hash in HashFunction::ALL {
             // Teschner's hash reads coordinates: the key order does not apply.
-            if hash == HashFunction::Teschner && order != KeyOrder::Morton {
+            if hash == HashFunction::Teschner && !order.is_morton() {
                 continue;
             }
             for probing in PROBINGS {
@@ -191,7 +241,8 @@ fn main() -> anyhow::Result<()> {
     let mut report = String::new();
     let mut printed = 0usize;
     for set in &sets {
-        let all_lookups = sample(stencil_lookups(&set.cells));
+        let narrow = narrow_fits(&set.cells);
+        let all_lookups = sample(stencil_lookups::<u128>(&set.cells));
         // The table as the simulator sizes it (the scene's maximum load).
         let capacity = capacity_for_load(set.cells.len(), default.max_load);
         writeln!(
@@ -220,16 +271,14 @@ fn main() -> anyhow::Result<()> {
             "cluster",
             "ns/look"
         )?;
-        for (order, hash, probing) in variants() {
-            let p = profile(
-                &set.cells,
-                &all_lookups,
-                order,
+        for (order, hash, probing) in variants(narrow) {
+            let variant = Variant {
                 hash,
                 probing,
                 capacity,
-                args.repeats,
-            );
+                repeats: args.repeats,
+            };
+            let p = order.profile(&set.cells, &all_lookups, variant);
             writeln!(
                 report,
                 "  {:<10} {:<10} {:<9} {:>9.3} {:>9} {:>10.3} {:>10} {:>8.3} {:>8} {:>8.2}",
@@ -271,8 +320,14 @@ fn main() -> anyhow::Result<()> {
                     continue;
                 }
                 let subset = &set.cells[..m];
-                let lookups = sample(stencil_lookups(subset));
-                let p = profile(subset, &lookups, order, hash, probing, cap, 1);
+                let lookups = sample(stencil_lookups::<u128>(subset));
+                let variant = Variant {
+                    hash,
+                    probing,
+                    capacity: cap,
+                    repeats: 1,
+                };
+                let p = order.profile(subset, &lookups, variant);
                 rows.push(Row {
                     set: format!("{} @ {load}", set.name),
                     order,
@@ -282,7 +337,11 @@ fn main() -> anyhow::Result<()> {
                 });
             }
         }
-        let map_ns = hashbrown_ns(&set.cells, &all_lookups, args.repeats);
+        let map_ns = if narrow {
+            hashbrown_ns::<u64>(&set.cells, &all_lookups, args.repeats)
+        } else {
+            hashbrown_ns::<u128>(&set.cells, &all_lookups, args.repeats)
+        };
         writeln!(
             report,
             "  hashbrown HashMap with ahash (fixed seed), same lookups: {map_ns:.2} ns/lookup"
@@ -294,7 +353,17 @@ fn main() -> anyhow::Result<()> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         std::fs::write(out.join("hash_profile.txt"), &report)?;
         write_csv(&out.join("hash_profile.csv"), &rows)?;
-        plot_sweep(&out.join("probes_vs_load.svg"), &rows, &sets[0].name)?;
+        let keying = if narrow_fits(&sets[0].cells) {
+            Keying::Narrow(KeyOrder::Morton)
+        } else {
+            Keying::WideMorton
+        };
+        plot_sweep(
+            &out.join("probes_vs_load.svg"),
+            &rows,
+            &sets[0].name,
+            keying,
+        )?;
         plot_histogram(
             &out.join("probe_histogram.svg"),
             &rows,
@@ -307,16 +376,16 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// ns per lookup of hashbrown's `HashMap` (ahash, fixed seeds) on the same
-/// Morton keys and lookup stream.
-fn hashbrown_ns(cells: &[I64Vec3], lookups: &[(I64Vec3, bool)], repeats: usize) -> f64 {
+/// Morton keys (of width `K`) and lookup stream.
+fn hashbrown_ns<K: CellKey>(cells: &[I64Vec3], lookups: &[(I64Vec3, bool)], repeats: usize) -> f64 {
     let state = ahash::RandomState::with_seeds(1, 2, 3, 4);
-    let mut map: hashbrown::HashMap<u64, (u32, u32), _> = hashbrown::HashMap::with_hasher(state);
+    let mut map: hashbrown::HashMap<K, (u32, u32), _> = hashbrown::HashMap::with_hasher(state);
     for (i, &c) in cells.iter().enumerate() {
-        map.insert(morton::encode_unchecked(c), (i as u32, i as u32 + 1));
+        map.insert(K::encode_unchecked(c), (i as u32, i as u32 + 1));
     }
-    let keys: Vec<u64> = lookups
+    let keys: Vec<K> = lookups
         .iter()
-        .map(|&(c, _)| morton::encode_unchecked(c))
+        .map(|&(c, _)| K::encode_unchecked(c))
         .collect();
     time_lookups(&keys, repeats, |k| map.get(&k).map_or(0, |r| r.1))
 }
@@ -366,7 +435,7 @@ const COLOURS: [RGBColor; 5] = [
 
 /// Mean probes per hit and per miss against load, one line per hash
 /// function (Morton keys, linear probing), with Knuth's curves.
-fn plot_sweep(path: &Path, rows: &[Row], scene: &str) -> anyhow::Result<()> {
+fn plot_sweep(path: &Path, rows: &[Row], scene: &str, keying: Keying) -> anyhow::Result<()> {
     let root = SVGBackend::new(path, (1000, 420)).into_drawing_area();
     root.fill(&WHITE)?;
     let (left, right) = root.split_horizontally(500);
@@ -378,7 +447,7 @@ fn plot_sweep(path: &Path, rows: &[Row], scene: &str) -> anyhow::Result<()> {
         };
         let mut chart = ChartBuilder::on(&area)
             .caption(
-                format!("{title}: {scene}, Morton keys, linear"),
+                format!("{title}: {scene}, {} keys, linear", keying.name()),
                 ("sans-serif", 15),
             )
             .margin(10)
@@ -408,7 +477,7 @@ fn plot_sweep(path: &Path, rows: &[Row], scene: &str) -> anyhow::Result<()> {
                     r.set.starts_with(scene)
                         && r.set.contains(" @ ")
                         && r.hash == hash
-                        && r.order == KeyOrder::Morton
+                        && r.order == keying
                         && r.probing == Probing::Linear
                 })
                 .map(|r| {
@@ -459,7 +528,7 @@ fn plot_histogram(
             r.set.starts_with(scene)
                 && !r.set.contains(" @ ")
                 && r.hash == hash
-                && r.order == KeyOrder::Morton
+                && r.order.is_morton()
                 && r.probing == default.probing
         })
     };
