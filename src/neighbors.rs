@@ -9,7 +9,9 @@ use glam::{DVec3, I64Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::hash::stats::{LookupCounts, LookupRecorder, NoCount};
-use crate::hash::{CellGeometry, CellHash, CellKey, CellSize, OFFSETS, SpatialHash, floor};
+use crate::hash::{
+    CellGeometry, CellHash, CellKey, CellSize, KeyWidth, OFFSETS, SpatialHash, floor,
+};
 use crate::scene::Slip;
 
 /// Particles per parallel task. Tasks are contiguous runs of cell-sorted
@@ -33,6 +35,8 @@ fn next_along_x<K: CellKey>(previous: Option<K>, key: K) -> bool {
 /// of `2^30` ([`crate::hash::WIDE_CELL_LIMIT`]), which can outgrow that
 /// slack. Within this band of the middle the particle's half is not sure,
 /// so both sides are searched; the distance test keeps the lists exact.
+/// Narrow keys need none: up to `2^20` cells the roundings stay below
+/// `2.4e-10` cells.
 const HALF_SLACK: f64 = 1e-6;
 
 /// Lines of a [`RecentCells`] cache (a power of two).
@@ -124,12 +128,16 @@ impl<K: CellKey> StencilCache<K> {
             &self.around
         } else {
             // Upper half of the cell on an axis: search offsets 0 and +1 there,
-            // lower half: -1 and 0 (see `CellSize::TwoH`); within
-            // `HALF_SLACK` of the middle, all three.
+            // lower half: -1 and 0 (see `CellSize::TwoH`); with wide keys,
+            // within `HALF_SLACK` of the middle, all three.
+            let slack = match K::WIDTH {
+                KeyWidth::Narrow => 0.0,
+                KeyWidth::Wide => HALF_SLACK,
+            };
             let s = geometry.scaled(x);
             let f = s - s.floor();
-            let upper = f.cmpgt(DVec3::splat(0.5 - HALF_SLACK));
-            let lower = f.cmplt(DVec3::splat(0.5 + HALF_SLACK));
+            let upper = f.cmpge(DVec3::splat(0.5 - slack));
+            let lower = f.cmplt(DVec3::splat(0.5 + slack));
             let wanted = |o: I64Vec3| {
                 (0..3).all(|a| match o[a] {
                     1 => upper.test(a),

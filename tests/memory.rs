@@ -1,5 +1,5 @@
-//! Consumes the shipped rain scene, the dam break at 213 616 particles and
-//! droplets in a 10 m and a 10 km domain, and produces checks of the memory
+//! Consumes the shipped rain and drizzle scenes, the dam break at 213 616
+//! particles and droplets in a 10 m and a 10 km domain, and produces checks of the memory
 //! a simulation really allocates, counted by a global allocator: the bytes
 //! per particle the README states, every byte accounted for by
 //! `Simulation::allocated_bytes`, a peak that only the full sort's buffers
@@ -18,6 +18,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
 use glam::DVec3;
+use sparsph::hash::KeyWidth;
 use sparsph::{Scene, Simulation};
 
 /// `System`, counting the bytes in use and their peak.
@@ -90,6 +91,8 @@ static ALLOCATOR: Counting = Counting;
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Counted {
     particles: usize,
+    /// The simulation's cell key width.
+    key: KeyWidth,
     /// Bytes the simulation owned after its steps: what dropping it freed.
     held: usize,
     /// `Simulation::allocated_bytes` at the same moment.
@@ -119,10 +122,12 @@ fn counted(what: &str, scene: &Scene, steps: usize) -> Counted {
     let in_use = CURRENT.load(Relaxed);
     let peak = PEAK.load(Relaxed) - before;
     let (particles, reported) = (sim.particles().len(), sim.allocated_bytes());
+    let key = sim.hash().geometry().key;
     drop(sim);
     let after = CURRENT.load(Relaxed);
     let c = Counted {
         particles,
+        key,
         held: in_use - after,
         reported,
         peak,
@@ -141,8 +146,14 @@ fn counted(what: &str, scene: &Scene, steps: usize) -> Counted {
 
 /// The bytes per particle that the full sort's two `(key, index)` buffers
 /// add while it runs (ARCHITECTURE.md, "Sorting"): the one transient buffer
-/// that grows with the particle count.
-const FULL_SORT_BYTES: f64 = 32.0;
+/// that grows with the particle count. A pair is 16 bytes with 64-bit keys
+/// and 32 with 128-bit ones (a `u128` is 16-byte aligned).
+fn full_sort_bytes(key: KeyWidth) -> f64 {
+    match key {
+        KeyWidth::Narrow => 32.0,
+        KeyWidth::Wide => 64.0,
+    }
+}
 
 /// The workers' thread-local scratch is one task's lists (512 particles,
 /// `neighbors::CHUNK`), whichever task a worker ran: what a run may leave
@@ -150,8 +161,8 @@ const FULL_SORT_BYTES: f64 = 32.0;
 const SCRATCH_BOUND: usize = 256 * 1024;
 
 /// What a task of the neighbour pass allocates while it runs, per worker:
-/// its two caches (`RecentCells`, 16 KiB, and `StencilBoxes`, 14 KiB) with
-/// room (measured: the droplets' peak exceeds held + full sort by up to
+/// its two caches (`RecentCells`, 16 KiB, 32 with 128-bit keys, and
+/// `StencilBoxes`, 14 KiB) with room (measured: the droplets' peak exceeds held + full sort by up to
 /// 41 KB on two workers; rain's by 128 B).
 const TASK_BUFFERS: usize = 64 * 1024;
 
@@ -172,7 +183,7 @@ fn accounted(what: &str, c: &Counted) {
         c.left
     );
     let ceiling = c.held as f64
-        + FULL_SORT_BYTES * c.particles as f64
+        + full_sort_bytes(c.key) * c.particles as f64
         + (c.left + TASK_BUFFERS * threads) as f64;
     assert!(
         c.peak as f64 <= ceiling,
@@ -223,6 +234,22 @@ fn rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain() {
         as_claimed(&format!("rain, {skin}"), &near, claimed);
         assert_eq!(near.held, far.held, "rain, {skin}: 1.2 km vs 10 km domain");
     }
+}
+
+/// The drizzle scene (128-bit keys) holds the same bytes in its 3 km
+/// domain and in a 30 km one.
+fn drizzle_holds_the_same_bytes_in_its_3_km_domain_and_a_30_km_one() {
+    let wider = [
+        "domain.min=[-15000.0, 0.0, -15000.0]",
+        "domain.max=[15000.0, 0.25, 15000.0]",
+    ];
+    let near = counted("drizzle", &shipped("drizzle.toml", &[]), 25);
+    let far = counted("drizzle in 30 km", &shipped("drizzle.toml", &wider), 25);
+    assert_eq!((near.key, far.key), (KeyWidth::Wide, KeyWidth::Wide));
+    accounted("drizzle", &near);
+    accounted("drizzle in 30 km", &far);
+    assert_eq!(near.particles, far.particles);
+    assert_eq!(near.held, far.held, "drizzle: 3 km vs 30 km domain");
 }
 
 /// README, "Measured figures": the dam break at `h = 0.0125` (213 616
@@ -283,10 +310,14 @@ fn hash_and_buffers_cost_the_same_in_a_10_m_and_a_10_km_domain() {
 }
 
 fn main() {
-    let checks: [(&str, fn()); 3] = [
+    let checks: [(&str, fn()); 4] = [
         (
             "rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain",
             rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain,
+        ),
+        (
+            "drizzle_holds_the_same_bytes_in_its_3_km_domain_and_a_30_km_one",
+            drizzle_holds_the_same_bytes_in_its_3_km_domain_and_a_30_km_one,
         ),
         (
             "dam_break_at_213_616_particles_holds_the_stated_bytes_per_particle",
