@@ -37,6 +37,14 @@ enum Physics {
 }
 
 impl Physics {
+    /// Bytes of the reflecting walls `wcsph` mirrors the fluid across.
+    fn allocated_bytes(&self) -> usize {
+        match self {
+            Physics::Course(_) => 0,
+            Physics::Wcsph(f) => f.walls.capacity() * size_of::<crate::scene::Plane>(),
+        }
+    }
+
     fn mass(&self) -> f32 {
         match self {
             Physics::Course(f) => f.mass,
@@ -990,5 +998,6 @@ impl Simulation {
             + self.pressure_terms.capacity() * size_of::<f32>()
             + self.skin.searched_at.capacity() * size_of::<DVec3>()
             + self.boundary.as_ref().map_or(0, Boundary::allocated_bytes)
+            + self.physics.allocated_bytes()
     }
 }

@@ -506,12 +506,4 @@ impl SpatialHash {
     pub fn structure_bytes(&self) -> usize {
         each_width!(self, h => h.structure_bytes())
     }
-
-    /// The narrow hash, when the keys are `u64`.
-    pub fn narrow(&self) -> Option<&CellHash<u64>> {
-        match self {
-            SpatialHash::Narrow(h) => Some(h),
-            SpatialHash::Wide(_) => None,
-        }
-    }
 }

@@ -146,16 +146,6 @@ pub enum KeyWidth {
     Wide,
 }
 
-impl KeyWidth {
-    /// Bits of a key.
-    pub fn bits(self) -> u32 {
-        match self {
-            KeyWidth::Narrow => 64,
-            KeyWidth::Wide => 128,
-        }
-    }
-}
-
 /// A Morton cell key of one width (see the module's layout): what the
 /// spatial hash, the radix sort, the cell table, the neighbour search and
 /// the solids' sample table are generic over. Implemented for `u64`

@@ -1,8 +1,8 @@
 //! Consumes short runs and the shipped scenes and produces the checks of
 //! the hash profile: every frame's row of the `--hash-stats` CSV and its
 //! field data, counts that agree with the table, counting that changes no
-//! result, and the default table's probe lengths on every shipped scene
-//! and every frame of the drop.
+//! result, the same counts with 128-bit keys, and the default table's
+//! probe lengths on every shipped scene and every frame of the drop.
 
 use std::path::Path;
 
@@ -112,6 +112,39 @@ fn hash_stats_run_writes_every_frames_own_statistics_into_its_row_and_its_field_
         rows[0][2..],
         rows[frames - 1][2..],
         "the cells never changed"
+    );
+}
+
+#[test]
+fn statistics_of_128_bit_keys_count_the_cells_and_lookups_of_64_bit_ones() {
+    let stats = |key: &str| {
+        let scene = Scene::built_in("dam_break", &[format!("hash.key={key}")]).unwrap();
+        let mut sim = Simulation::new(&scene);
+        sim.count_lookups(true);
+        for _ in 0..20 {
+            sim.step();
+        }
+        sim.hash_stats()
+    };
+    let (narrow, wide) = (stats("64"), stats("128"));
+    assert_eq!((wide.cells, wide.capacity), (narrow.cells, narrow.capacity));
+    assert_eq!(wide.particles_per_cell, narrow.particles_per_cell);
+    assert_eq!(wide.inserts.total(), narrow.inserts.total());
+    let (n, w) = (narrow.lookups.unwrap(), wide.lookups.unwrap());
+    assert_eq!(w.hits.total(), n.hits.total());
+    assert_eq!(w.misses.total(), n.misses.total());
+    // Another hash of the same cells: probe lengths alike, not equal.
+    assert!(
+        w.misses.mean() < 1.25 * n.misses.mean(),
+        "{} vs {}",
+        w.misses.mean(),
+        n.misses.mean()
+    );
+    assert!(
+        w.hits.mean() < 1.25 * n.hits.mean(),
+        "{} vs {}",
+        w.hits.mean(),
+        n.hits.mean()
     );
 }
 
