@@ -38,6 +38,14 @@ enum Physics {
 }
 
 impl Physics {
+    /// Bytes of the reflecting walls `wcsph` mirrors the fluid across.
+    fn allocated_bytes(&self) -> usize {
+        match self {
+            Physics::Course(_) => 0,
+            Physics::Wcsph(f) => f.walls.capacity() * size_of::<crate::scene::Plane>(),
+        }
+    }
+
     fn mass(&self) -> f32 {
         match self {
             Physics::Course(f) => f.mass,
@@ -470,11 +478,7 @@ impl Simulation {
             skin: Skin {
                 travel: neighbors::skin_travel(scene.support_radius, scene.skin),
                 with: scene.cell_geometry(),
-                without: CellGeometry::new(
-                    scene.cell_geometry().anchor,
-                    scene.support_radius,
-                    scene.cell_size,
-                ),
+                without: scene.cell_geometry_for(scene.support_radius),
                 active: true,
                 served: 0,
                 short: 0,
@@ -1035,5 +1039,6 @@ impl Simulation {
             + self.pressure_terms.capacity() * size_of::<f32>()
             + self.skin.searched_at.capacity() * size_of::<DVec3>()
             + self.boundary.as_ref().map_or(0, Boundary::allocated_bytes)
+            + self.physics.allocated_bytes()
     }
 }
