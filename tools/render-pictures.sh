@@ -7,7 +7,8 @@
 #
 # Needs a Rust toolchain, ParaView's pvpython (Debian 12: `apt-get install
 # paraview`, 5.11) and, without a display, xvfb-run (`apt-get install xvfb
-# xauth`). Takes about 6 minutes on 2 cores, most of it SPHERIC Test 2.
+# xauth`). Takes about 6 minutes on 2 cores, most of it SPHERIC Test 2, and
+# the raindrop's crown about 7 more (13 CPU-minutes).
 #
 # Usage: tools/render-pictures.sh [SCRATCH]
 #   SCRATCH  folder for the runs, kept afterwards (default: a temporary
@@ -97,5 +98,12 @@ if "$sparsph" surface --help > /dev/null 2>&1; then
 else
     echo "render-pictures.sh: no \`sparsph surface\`: spheric_test2_surface.png not made" >&2
 fi
+
+# The raindrop (wcsph, surface tension): the crown 1.5 ms after the start,
+# 1.45 ms after the drop met the film, jets and droplets leaving its rim.
+# The longest run here: 1.5 ms of 82 624 particles, about 5 300 steps.
+simulate raindrop scenes/raindrop.toml --frames 16
+picture raindrop_crown.png raindrop --frame 15 --no-outline --elevation 25 --zoom 1.4 \
+    --range 0 4
 
 ls -l "$pictures"

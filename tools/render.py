@@ -13,7 +13,7 @@ particles: `NAME_surface_FFFF.vtu`, listed in `NAME_surface.pvd`, as
 Produces one PNG: the particles as spheres of half the lattice spacing (or
 the surface), coloured by speed (the magnitude of `velocity`, m/s) with a
 colour bar, the solids in translucent grey, the outline of the domain box,
-and a label with the run's name and the frame's time (s).
+and a label with the run's name and the frame's time (s; ms below 10 ms).
 
 Run it with ParaView's Python (5.11 tested), headless under a virtual X
 server:
@@ -437,6 +437,14 @@ def fit_camera(box, back, view_up, aspect, usable, zoom):
     return focal, position
 
 
+def time_label(t):
+    """A frame's time for the label: seconds to the millisecond, or below
+    10 ms (a drop's impact) milliseconds to the hundredth."""
+    if 0 < abs(t) < 0.01:
+        return f"{t * 1e3:.2f} ms"
+    return f"{t:.3f} s"
+
+
 def nice_ceiling(x):
     """The smallest of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 times a power of ten
     that is at least x (1 for x <= 0)."""
@@ -615,7 +623,7 @@ def render(args):
     if "TIME" in reader.FieldData.keys():
         label_time = reader.FieldData["TIME"].GetRange(0)[0]
     title = name if args.title is None else args.title
-    show_label(pv, view, f"{title}   t = {label_time:.3f} s".strip())
+    show_label(pv, view, f"{title}   t = {time_label(label_time)}".strip())
 
     preset_azimuth, preset_elevation = VIEWS[args.view]
     azimuth = preset_azimuth if args.azimuth is None else args.azimuth
@@ -646,7 +654,7 @@ def render(args):
         reduce_colours(out, args.colours)
     what = "the surface" if args.surface else f"{count} particles"
     print(
-        f"{PROG}: wrote {out}: frame {k} of {len(frames)} (t = {label_time:.4f} s, {what}, "
+        f"{PROG}: wrote {out}: frame {k} of {len(frames)} (t = {label_time:.6g} s, {what}, "
         f"{len(solid_files)} solid files), {args.width}x{args.height}, "
         f"{time.monotonic() - started:.1f} s"
     )
