@@ -67,6 +67,34 @@ const ZERO_G: &str = "gravity = [0.0, 0.0, 0.0]";
 /// Every side open.
 const OPEN: &str = "walls = \"open\"";
 
+/// A drop of `radius` (m) at `spacing` and viscosity `alpha`, at rest
+/// without gravity in an open box three radii wide: the simulation, its
+/// particle count and the radius of the sphere of its volume (m).
+fn free_drop(radius: f64, spacing: f64, alpha: f64) -> (Simulation, usize, f64) {
+    let body = sphere(DVec3::ZERO, radius);
+    let scene = drop_scene(spacing, 3.0 * radius, alpha, ZERO_G, OPEN, &body);
+    let sim = Simulation::new(&scene);
+    let n = sim.particles().len();
+    let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
+    (sim, n, r)
+}
+
+/// The mean of `measure` over `samples + 1` times evenly spread over the
+/// last third of `[0, until]` (s), advancing `sim` to each.
+fn late_mean(
+    sim: &mut Simulation,
+    until: f64,
+    samples: usize,
+    mut measure: impl FnMut(&Simulation) -> f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for k in 0..=samples {
+        advance(sim, until * (2.0 + k as f64 / samples as f64) / 3.0);
+        sum += measure(sim);
+    }
+    sum / (samples + 1) as f64
+}
+
 /// Advances `sim` to time `t` (s) and refreshes its densities.
 fn advance(sim: &mut Simulation, t: f64) {
     while sim.time() < t {
@@ -100,32 +128,17 @@ pub struct Laplace {
 /// for `settle` capillary times: the pressure inside it within half its
 /// radius, averaged over the last third of the run, against `2 sigma / R`.
 pub fn laplace(radius: f64, spacing: f64, settle: f64) -> Laplace {
-    let scene = drop_scene(
-        spacing,
-        3.0 * radius,
-        0.5,
-        ZERO_G,
-        OPEN,
-        &sphere(DVec3::ZERO, radius),
-    );
-    let mut sim = Simulation::new(&scene);
-    let n = sim.particles().len();
-    let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
+    let (mut sim, n, r) = free_drop(radius, spacing, 0.5);
     let until = settle * capillary_time(r);
     let cohesion = sim.tension().map_or(0.0, |t| t.cohesion_pressure());
-    let samples = 30;
-    let mut sum = 0.0;
-    for k in 0..=samples {
-        let t = until * (2.0 + k as f64 / samples as f64) / 3.0;
-        advance(&mut sim, t);
-        let p = sim.pressures();
-        sum += core_pressure(&sim.particles().position, &p, 0.5 * r);
-    }
+    let core = late_mean(&mut sim, until, 30, |sim| {
+        core_pressure(&sim.particles().position, &sim.pressures(), 0.5 * r)
+    });
     Laplace {
         particles: n,
         radius: r,
         expected: 2.0 * WATER_SIGMA / r,
-        measured: sum / (samples + 1) as f64 - cohesion,
+        measured: core - cohesion,
         cohesion_pressure: cohesion,
     }
 }
@@ -243,17 +256,7 @@ pub struct Oscillation {
 /// of `epsilon P2` at Rayleigh's frequency `omega`), followed for
 /// `periods` of Rayleigh's period.
 pub fn rayleigh(radius: f64, spacing: f64, epsilon: f64, periods: f64) -> Oscillation {
-    let scene = drop_scene(
-        spacing,
-        3.0 * radius,
-        0.02,
-        ZERO_G,
-        OPEN,
-        &sphere(DVec3::ZERO, radius),
-    );
-    let mut sim = Simulation::new(&scene);
-    let n = sim.particles().len();
-    let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
+    let (mut sim, n, r) = free_drop(radius, spacing, 0.02);
     let expected =
         2.0 * std::f64::consts::PI * (WATER_RHO * r.powi(3) / (8.0 * WATER_SIGMA)).sqrt();
     let a = epsilon * (2.0 * std::f64::consts::PI / expected) / 2.0;
@@ -425,20 +428,16 @@ pub fn wetting(radius: f64, spacing: f64, adhesion: f64, times: f64) -> Wetting 
     let n = sim.particles().len();
     let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
     let until = times * capillary_time(r);
-    let samples = 20;
-    let mut sum = 0.0;
-    for k in 0..=samples {
-        advance(&mut sim, until * (2.0 + k as f64 / samples as f64) / 3.0);
+    let angle = late_mean(&mut sim, until, 20, |sim| {
         let p = sim.particles();
         let m = sim.mass() as f64;
         let volume: f64 = p.density.iter().map(|&rho| m / rho as f64).sum();
-        let height = height_above(&p.position, 1, floor, spacing);
-        sum += cap_contact_angle(volume, height);
-    }
+        cap_contact_angle(volume, height_above(&p.position, 1, floor, spacing))
+    });
     Wetting {
         adhesion,
         claimed: (2.0 * adhesion - 1.0).clamp(-1.0, 1.0).acos().to_degrees(),
-        measured: sum / (samples + 1) as f64,
+        measured: angle,
         particles: n,
     }
 }

@@ -6,7 +6,7 @@
 use std::ops::Range;
 
 use super::file::S;
-use super::validate::Validator;
+use super::validate::{SIDES, Validator};
 use super::{Domain, Model, Num, TimeStep, Wall};
 use crate::error::SceneError;
 use crate::solids::Solid;
@@ -21,8 +21,6 @@ pub struct Tension {
     /// contact angle is `acos(2 a - 1)`.
     pub wall_adhesion: [f64; 6],
 }
-
-const SIDES: [&str; 6] = ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"];
 
 impl Validator<'_> {
     /// `surface_tension` and `domain.adhesion`, checked against the model,
@@ -80,54 +78,16 @@ impl Validator<'_> {
     }
 
     /// `domain.adhesion`: a number in `[0, 1]` for every reflecting side, or
-    /// a table with `default` and the sides; an open side cannot adhere.
+    /// a table with `default` (the reflecting sides) and the sides; naming an
+    /// open side is an error.
     fn wall_adhesion(&self, a: S<toml::Value>, domain: &Domain) -> Result<[f64; 6], SceneError> {
         let span = a.span();
-        let mut sides = [0.0; 6];
-        let explicit = match a.get_ref() {
-            toml::Value::Table(t) => {
-                if let Some(bad) = t
-                    .keys()
-                    .find(|k| *k != "default" && !SIDES.contains(&k.as_str()))
-                {
-                    return Err(self.error(
-                        span,
-                        format!(
-                            "`domain.adhesion` has no side `{bad}`; the sides are default, {}",
-                            SIDES.join(", ")
-                        ),
-                    ));
-                }
-                let default = match t.get("default") {
-                    Some(v) => self.adhesion_value("domain.adhesion.default", v, &span)?,
-                    None => 0.0,
-                };
-                let mut explicit = [false; 6];
-                for (w, side) in SIDES.iter().enumerate() {
-                    sides[w] = match t.get(*side) {
-                        Some(v) => {
-                            explicit[w] = true;
-                            self.adhesion_value(&format!("domain.adhesion.{side}"), v, &span)?
-                        }
-                        None if domain.walls[w] == Wall::Reflect => default,
-                        None => 0.0,
-                    };
-                }
-                explicit
-            }
-            v => {
-                let value = self.adhesion_value("domain.adhesion", v, &span)?;
-                for (w, side) in sides.iter_mut().enumerate() {
-                    if domain.walls[w] == Wall::Reflect {
-                        *side = value;
-                    }
-                }
-                [false; 6]
-            }
+        let named = |w: usize| {
+            a.get_ref()
+                .as_table()
+                .is_some_and(|t| t.contains_key(SIDES[w]))
         };
-        if let Some(w) =
-            (0..6).find(|&w| explicit[w] && domain.walls[w] == Wall::Open && sides[w] > 0.0)
-        {
+        if let Some(w) = (0..6).find(|&w| named(w) && domain.walls[w] == Wall::Open) {
             return Err(self.error(
                 span,
                 format!(
@@ -136,6 +96,14 @@ impl Validator<'_> {
                     SIDES[w]
                 ),
             ));
+        }
+        let mut sides = self.per_side_with("domain.adhesion", a, 0.0, |key, v| {
+            self.adhesion_value(key, v, &span)
+        })?;
+        for (side, wall) in sides.iter_mut().zip(domain.walls) {
+            if wall == Wall::Open {
+                *side = 0.0;
+            }
         }
         Ok(sides)
     }

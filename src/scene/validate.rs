@@ -18,6 +18,10 @@ use crate::hash::table::{MAX_LOAD_LIMIT, TableConfig};
 use crate::hash::{CellGeometry, CellSize, KeyWidth, WIDE_CELL_LIMIT, WIDE_MAX_CELLS, morton};
 use crate::sources::Emitter;
 
+/// The sides of the domain as the per-side tables name them, in the order
+/// of [`Domain::walls`].
+pub(super) const SIDES: [&str; 6] = ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"];
+
 /// The checks of one scene text, with its source for error places.
 pub(super) struct Validator<'a> {
     pub(super) source: &'a overrides::Source,
@@ -516,10 +520,9 @@ impl Validator<'_> {
         options: &[(&str, T)],
         default: T,
     ) -> Result<[T; 6], SceneError> {
-        const SIDES: [&str; 6] = ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"];
         let span = w.span();
         let names: Vec<String> = options.iter().map(|(n, _)| format!("\"{n}\"")).collect();
-        let choose = |key: &str, v: &toml::Value| {
+        self.per_side_with(key, w, default, |key: &str, v: &toml::Value| {
             options
                 .iter()
                 .find(|(n, _)| v.as_str() == Some(n))
@@ -530,7 +533,20 @@ impl Validator<'_> {
                         format!("`{key}` must be {}, got {v}", names.join(" or ")),
                     )
                 })
-        };
+        })
+    }
+
+    /// A per-side setting `key` read by `choose` (called with the key as
+    /// written, e.g. `domain.walls.x_min`, and the value): one value for all
+    /// six sides, or a table with `default` and the sides [`SIDES`].
+    pub(super) fn per_side_with<T: Copy>(
+        &self,
+        key: &str,
+        w: S<toml::Value>,
+        default: T,
+        choose: impl Fn(&str, &toml::Value) -> Result<T, SceneError>,
+    ) -> Result<[T; 6], SceneError> {
+        let span = w.span();
         match w.get_ref() {
             toml::Value::Table(t) => {
                 if let Some(bad) = t

@@ -25,6 +25,12 @@
 //! A solid's adhesion acts from its boundary samples, each the particles of
 //! its volume; that single layer is not a half-space, so the angle on a
 //! solid grows with `a` but no angle is claimed for it.
+//!
+//! Known limit: on the fill's lattice the pair force also gives a drop an
+//! elastic shear stiffness, as a pair potential gives a crystal. Laplace's
+//! pressure and the momentum come out right, but a cube does not round into
+//! a sphere and a deformed drop does not oscillate at Rayleigh's period
+//! (figures in ARCHITECTURE.md, "Surface tension").
 
 use glam::{DVec3, Vec3};
 
