@@ -43,20 +43,8 @@ impl Validator<'_> {
                     .into(),
             ));
         }
-        if let (TimeStep::Fixed(dt), true) = (time_step, sigma > 0.0) {
-            let limit = crate::tension::capillary_limit(rho0, 0.5 * h, sigma);
-            if dt > limit {
-                return Err(self.error(
-                    span.clone().unwrap_or_default(),
-                    format!(
-                        "`dt` = {} s exceeds the capillary limit sqrt(rho0 (h/2)^3 / (2 pi \
-                         surface_tension)) = {} s (Brackbill et al. 1992): set a smaller `dt` or \
-                         `dt = \"auto\"`",
-                        Num(dt),
-                        Num(limit)
-                    ),
-                ));
-            }
+        if sigma > 0.0 {
+            self.check_capillary_step(sigma, (rho0, h, time_step), span.unwrap_or_default())?;
         }
         let wall_adhesion = match adhesion {
             None => [0.0; 6],
@@ -75,6 +63,32 @@ impl Validator<'_> {
             surface_tension: sigma,
             wall_adhesion,
         })
+    }
+
+    /// Refuses a fixed `dt` above Brackbill's capillary bound for `sigma`.
+    fn check_capillary_step(
+        &self,
+        sigma: f64,
+        (rho0, h, time_step): (f64, f64, TimeStep),
+        span: Range<usize>,
+    ) -> Result<(), SceneError> {
+        let TimeStep::Fixed(dt) = time_step else {
+            return Ok(());
+        };
+        let limit = crate::tension::capillary_limit(rho0, 0.5 * h, sigma);
+        if dt <= limit {
+            return Ok(());
+        }
+        Err(self.error(
+            span,
+            format!(
+                "`dt` = {} s exceeds the capillary limit sqrt(rho0 (h/2)^3 / (2 pi \
+                 surface_tension)) = {} s (Brackbill et al. 1992): set a smaller `dt` or \
+                 `dt = \"auto\"`",
+                Num(dt),
+                Num(limit)
+            ),
+        ))
     }
 
     /// `domain.adhesion`: a number in `[0, 1]` for every reflecting side, or
