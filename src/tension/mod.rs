@@ -70,9 +70,11 @@ pub fn wall_profile(q: f64) -> f64 {
 
 /// `cos(3 pi q / 2)` for `0 <= q <= 1` as the degree-10 Chebyshev
 /// interpolant in `t = 2 q - 1` (largest error 2.1e-7, the rounding of an
-/// `f32` near 1): the pair loop's `cosf` call cost 10x the rest of the
-/// force stage (`sparsph bench step`, 7 208 particles: 20.9 ms against
-/// 1.9 ms without surface tension).
+/// `f32` near 1), in plain multiplies and adds (`f32::mul_add` is a library
+/// call without FMA on the baseline target). `sparsph bench step`, 7 208
+/// particles, loaded machine: force stage 20.9 ms with `cosf`, 24.5 with
+/// this polynomial through `mul_add`, 11.0 as written, 1.9 without surface
+/// tension.
 #[inline]
 fn profile(q: f32) -> f32 {
     const C: [f32; 11] = [
