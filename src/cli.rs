@@ -44,6 +44,16 @@ pub enum Command {
     /// Time the simulator without writing output.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Plan a run over several processes without running it: cut the
+    /// scene's occupied cells into contiguous ranges along a space-filling
+    /// curve and report each rank count's imbalance, halo and peers; the
+    /// last line of each count is JSON.
+    #[command(after_help = "Examples:\n  \
+        sparsph partition --ranks 2,4,64                       # the dam break, N = 3380\n  \
+        sparsph partition --set h=0.0125 --ranks 64,1024,4096 --curve morton\n  \
+        sparsph partition scenes/rain.toml --ranks 4 --per-rank out/rain_ranks.csv\n  \
+        sparsph partition --resume out/dam_break --ranks 4   # a run's newest checkpoint")]
+    Partition(PartitionArgs),
     /// List the built-in scenes and the scene files in scenes/.
     Scenes {
         /// Folder to look for scene files in (default: `scenes`, when it
@@ -192,6 +202,34 @@ pub struct RunArgs {
     pub surface: bool,
 }
 
+/// Arguments of `sparsph partition`.
+#[derive(Debug, clap::Args)]
+pub struct PartitionArgs {
+    /// A scene file, or the name of a built-in scene (default: dam_break).
+    pub scene: Option<String>,
+    /// Override a scene key, as in `sparsph run`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Rank counts to partition for, e.g. `4` or `64,1024,4096`.
+    #[arg(long, value_delimiter = ',', required = true,
+          value_parser = clap::value_parser!(u32).range(1..=1 << 20))]
+    pub ranks: Vec<u32>,
+    /// The curve the ranks' ranges follow.
+    #[arg(long, value_enum, default_value_t = crate::distributed::Curve::Hilbert)]
+    pub curve: crate::distributed::Curve,
+    /// Start from the newest valid checkpoint of the run in DIR (e.g. a
+    /// developed flow) instead of a scene's initial state.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "set"])]
+    pub resume: Option<PathBuf>,
+    /// Write every rank's figures (cells, particles, cost, halo, sent,
+    /// peers) of every rank count to this CSV file.
+    #[arg(long, value_name = "FILE")]
+    pub per_rank: Option<PathBuf>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
 /// Arguments of `sparsph surface`.
 #[derive(Debug, clap::Args)]
 pub struct SurfaceArgs {
@@ -228,6 +266,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Run(run_args) => run_scene(run_args),
         Command::Surface(surface_args) => surface_run(surface_args),
+        Command::Partition(partition_args) => partition_run(partition_args),
         Command::Bench(BenchCommand::Step {
             scene,
             set,
@@ -365,6 +404,65 @@ pub fn load_scene(scene: Option<&str>, overrides: &[String]) -> anyhow::Result<S
         );
     }
     Ok(Scene::from_file(path, overrides)?)
+}
+
+fn partition_run(args: PartitionArgs) -> anyhow::Result<()> {
+    use crate::distributed;
+    let pool = thread_pool(args.threads)?;
+    let (scene, sim) = match &args.resume {
+        Some(dir) => pool.install(|| bench::from_checkpoint(dir))?,
+        None => {
+            let scene = load_scene(args.scene.as_deref(), &args.set)?;
+            let sim = pool.install(|| crate::Simulation::new(&scene));
+            (scene, sim)
+        }
+    };
+    let ranks: Vec<usize> = args.ranks.iter().map(|&n| n as usize).collect();
+    let reports = pool.install(|| distributed::plan(&sim, args.curve, &ranks));
+    for r in &reports {
+        let kb = |b: u64| b as f64 / 1e3;
+        println!(
+            "{}: {} particles in {} cells, {} ranks along the {:?} curve: imbalance {:.2} % \
+             (particles {:.2} %), {} empty; halo {} particles ({:.2} % of all, at most {:.2} % \
+             of a rank's own), peers at most {} (mean {:.1}); halo exchange {:.1} kB per step \
+             (at most {:.1} kB into one rank)",
+            scene.name,
+            r.particles,
+            r.cells,
+            r.ranks,
+            r.curve,
+            100.0 * r.imbalance,
+            100.0 * r.particle_imbalance,
+            r.empty_ranks,
+            r.halo,
+            100.0 * r.halo_fraction,
+            100.0 * r.max_rank_halo_fraction,
+            r.max_peers,
+            r.mean_peers,
+            kb(r.halo_bytes_per_step),
+            kb(r.max_rank_halo_bytes_per_step),
+        );
+        println!("{}", serde_json::to_string(r)?);
+    }
+    if let Some(path) = &args.per_rank {
+        std::fs::write(path, per_rank_csv(&reports))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// The per-rank rows of `reports` as CSV.
+fn per_rank_csv(reports: &[crate::distributed::PartitionReport]) -> String {
+    let mut csv = String::from("ranks,curve,rank,cells,particles,cost,halo,sent,peers\n");
+    for r in reports {
+        for k in &r.per_rank {
+            csv += &format!(
+                "{},{:?},{},{},{},{},{},{},{}\n",
+                r.ranks, r.curve, k.rank, k.cells, k.particles, k.cost, k.halo, k.sent, k.peers
+            );
+        }
+    }
+    csv
 }
 
 fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {

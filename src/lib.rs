@@ -10,12 +10,14 @@
 //! [`integrate`] advances the leapfrog and applies the walls; [`sim`] runs
 //! those stages in order; [`io`] writes VTK frames, [`run`] drives a
 //! whole run for the [`cli`], and [`surface`] reconstructs the fluid's free
-//! surface of its frames. [`random`] is the seeded generator of the
+//! surface of its frames; [`distributed`] plans the partition of a
+//! scene's cells among processes. [`random`] is the seeded generator of the
 //! benchmarks, tools and tests.
 
 pub mod bench;
 pub mod cli;
 pub mod density;
+pub mod distributed;
 pub mod error;
 pub mod forces;
 pub mod hash;

@@ -1,7 +1,9 @@
 //! Consumes integer cell coordinates and produces the alternative cell keys
 //! that the hash profile compares with the Morton key: the Hilbert index
 //! and the row-major linear index, both over the same biased 21-bit range
-//! per axis as [`crate::hash::morton`].
+//! per axis as [`crate::hash::morton`]; and the Hilbert index over a cube
+//! of any size up to `2^42` per axis, which a partition among processes
+//! follows ([`crate::distributed`]).
 
 use glam::I64Vec3;
 
@@ -50,17 +52,29 @@ pub fn row_major(cell: I64Vec3) -> u64 {
 }
 
 /// The index of `cell` (in the Morton range) along the 3-D Hilbert curve
-/// over `2^21` cells per axis, by Skilling's transpose algorithm ("Programming
-/// the Hilbert curve", AIP Conf. Proc. 707, 2004): the coordinates are
-/// transformed in place into the transposed index, whose bits are then
-/// interleaved, `x` most significant at each level. Consecutive indices are
-/// face-adjacent cells.
+/// over `2^21` cells per axis ([`hilbert_index`] of its biased
+/// coordinates). Consecutive indices are face-adjacent cells.
 pub fn hilbert(cell: I64Vec3) -> u64 {
     debug_assert!(morton::in_range(cell));
-    let b = cell + I64Vec3::splat(BIAS);
-    let mut x = [b.x as u64, b.y as u64, b.z as u64];
-    let top = 1u64 << (BITS_PER_AXIS - 1);
-    // Inverse undo of the rotations, from the top bit down.
+    let b = (cell + I64Vec3::splat(BIAS)).as_u64vec3();
+    hilbert_index(b.to_array(), BITS_PER_AXIS) as u64
+}
+
+/// The index of the cell with coordinates `cell`, each in `[0, 2^bits)`
+/// (`1 <= bits <= 42`), along the 3-D Hilbert curve over that cube, by
+/// Skilling's transpose algorithm ("Programming the Hilbert curve", AIP
+/// Conf. Proc. 707, 2004): the coordinates are transformed in place into
+/// the transposed index (the rotations undone from the top bit down, then a
+/// Gray code), whose bits are then interleaved, `x` most significant at each
+/// level.
+pub fn hilbert_index(cell: [u64; 3], bits: u32) -> u128 {
+    debug_assert!((1..=42).contains(&bits));
+    debug_assert!(
+        cell.iter().all(|&c| c >> bits == 0),
+        "{cell:?} beyond {bits} bits"
+    );
+    let mut x = cell;
+    let top = 1u64 << (bits - 1);
     let mut q = top;
     while q > 1 {
         let p = q - 1;
@@ -75,7 +89,6 @@ pub fn hilbert(cell: I64Vec3) -> u64 {
         }
         q >>= 1;
     }
-    // Gray encode.
     x[1] ^= x[0];
     x[2] ^= x[1];
     let mut t = 0;
@@ -86,12 +99,13 @@ pub fn hilbert(cell: I64Vec3) -> u64 {
         }
         q >>= 1;
     }
-    for v in &mut x {
-        *v ^= t;
+    let mut index = 0u128;
+    for b in (0..bits).rev() {
+        for v in x {
+            index = index << 1 | (((v ^ t) >> b) & 1) as u128;
+        }
     }
-    // Interleave: x[0] holds the most significant bit of each level.
-    let spread = |v: u64| morton::encode_unchecked(I64Vec3::new(v as i64 - BIAS, -BIAS, -BIAS));
-    spread(x[2]) | (spread(x[1]) << 1) | (spread(x[0]) << 2)
+    index
 }
 
 #[cfg(test)]
@@ -119,6 +133,38 @@ mod tests {
             let step = (w[1].1 - w[0].1).abs();
             assert_eq!(step.element_sum(), 1, "{} -> {}", w[0].1, w[1].1);
         }
+    }
+
+    fn cube(bits: u32) -> Vec<[u64; 3]> {
+        let n = 1u64 << bits;
+        (0..n * n * n)
+            .map(|i| [i % n, (i / n) % n, i / (n * n)])
+            .collect()
+    }
+
+    #[test]
+    fn hilbert_index_numbers_every_cell_of_small_cubes_once_through_face_neighbours() {
+        for bits in 1..=4 {
+            let mut cells = cube(bits);
+            cells.sort_by_key(|&c| hilbert_index(c, bits));
+            let indices: Vec<u128> = cells.iter().map(|&c| hilbert_index(c, bits)).collect();
+            assert_eq!(
+                indices,
+                (0..1u128 << (3 * bits)).collect::<Vec<_>>(),
+                "bits {bits}"
+            );
+            for pair in cells.windows(2) {
+                let step: u64 = (0..3).map(|a| pair[0][a].abs_diff(pair[1][a])).sum();
+                assert_eq!(step, 1, "bits {bits}: {:?} -> {:?}", pair[0], pair[1]);
+            }
+        }
+    }
+
+    #[test]
+    fn wide_hilbert_index_reaches_the_top_bits() {
+        let top = (1u64 << 42) - 1;
+        let i = hilbert_index([top, top, top], 42);
+        assert!(i >> 123 != 0 && i >> 126 == 0, "{i:#x}");
     }
 
     #[test]

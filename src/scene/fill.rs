@@ -185,6 +185,7 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
         });
     }
     check_samples(scene)?;
+    let earlier = earlier_overlapping(scene);
     let mut counts = vec![0usize; scene.bodies.len()];
     walk(scene, |b, p| {
         if let Some(side) = on_a_wall(scene, p) {
@@ -206,7 +207,10 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
                 ),
             });
         }
-        if let Some(other) = scene.bodies[..b].iter().position(|o| o.shape.contains(p)) {
+        if let Some(&other) = earlier[b]
+            .iter()
+            .find(|&&o| scene.bodies[o].shape.contains(p))
+        {
             return Err(FillError {
                 body: b,
                 message: format!(
@@ -229,6 +233,33 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
         });
     }
     Ok(())
+}
+
+/// For each body, the earlier bodies (in increasing order) whose bounding
+/// boxes meet its own: the only ones its points can lie in. A sweep along
+/// x over the boxes sorted by their lower x, so a rain of many drops costs
+/// about one test per pair of drops that are near, not per lattice point
+/// and earlier drop.
+fn earlier_overlapping(scene: &Scene) -> Vec<Vec<usize>> {
+    let boxes: Vec<(DVec3, DVec3)> = scene.bodies.iter().map(|b| b.shape.bounds()).collect();
+    let mut by_x: Vec<usize> = (0..boxes.len()).collect();
+    by_x.sort_by(|&a, &b| boxes[a].0.x.total_cmp(&boxes[b].0.x).then(a.cmp(&b)));
+    let mut earlier = vec![Vec::new(); boxes.len()];
+    for (k, &a) in by_x.iter().enumerate() {
+        for &b in by_x[k + 1..]
+            .iter()
+            .take_while(|&&b| boxes[b].0.x <= boxes[a].1.x)
+        {
+            let meet = boxes[a].0.cmple(boxes[b].1).all() && boxes[b].0.cmple(boxes[a].1).all();
+            if meet {
+                earlier[a.max(b)].push(a.min(b));
+            }
+        }
+    }
+    for list in &mut earlier {
+        list.sort_unstable();
+    }
+    earlier
 }
 
 /// Checks that the solids' boundary samples fit in the available memory
