@@ -554,9 +554,9 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     }
     let removed = match (summary.emitted, summary.removed) {
         (0, 0) => String::new(),
-        (0, r) => format!(" ({r} removed through open sides)"),
+        (0, r) => format!(" ({r} removed through open sides and sinks)"),
         (e, r) => format!(
-            " at the start, {} at the end ({e} emitted, {r} removed through open sides)",
+            " at the start, {} at the end ({e} emitted, {r} removed through open sides and sinks)",
             summary.particles
         ),
     };

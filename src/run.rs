@@ -30,7 +30,7 @@ pub struct RunSummary {
     pub searches: u64,
     /// Frames written.
     pub frames: u32,
-    /// Particles removed through open sides.
+    /// Particles removed through open sides and sinks.
     pub removed: u64,
     /// Particles let in by emitters.
     pub emitted: u64,

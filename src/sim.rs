@@ -17,7 +17,7 @@ use crate::neighbors::{self, NeighborLists};
 use crate::particles::Particles;
 use crate::scene::{Model, Plane, Scene, Tension, TimeStep, gravity_ramp_factor};
 use crate::solids::boundary::{Boundary, BoundaryForce, BoundaryKernel, MirrorPlane};
-use crate::sources::Emitter;
+use crate::sources::{Emitter, Sink};
 use crate::tension::SurfaceTension;
 
 /// The largest `|v|` of `vectors`, 0 for none.
@@ -288,6 +288,8 @@ pub struct Simulation {
     removed: u64,
     /// The scene's inflows and the lattice spacing of their layers.
     emitters: Vec<Emitter>,
+    /// The scene's sinks.
+    sinks: Vec<Sink>,
     spacing: f64,
     /// The support radius `h` (m): the length of an inflow's channel.
     support_radius: f64,
@@ -463,6 +465,7 @@ impl Simulation {
             density_current: false,
             removed: 0,
             emitters: scene.emitters.clone(),
+            sinks: scene.sinks.clone(),
             spacing: scene.spacing,
             support_radius: scene.support_radius,
             layers: vec![0; scene.emitters.len()],
@@ -541,7 +544,8 @@ impl Simulation {
     /// 5. forces: pressure, viscosity and gravity over the lists;
     /// 6. integrate: the leapfrog (its start step the first time), then the
     ///    walls;
-    /// 7. remove the particles that left through open sides;
+    /// 7. remove the particles that left through open sides or entered a
+    ///    sink;
     /// 8. let in the layers of the emitters that are due.
     ///
     /// With a neighbour-list skin ([`Scene::skin`]) stages 1-3 run only
@@ -590,7 +594,7 @@ impl Simulation {
         self.compute_forces();
         self.drive_inflow();
         lap(&mut clock, &mut self.times.forces);
-        let escaped = self.integrate(limit);
+        let escaped = self.integrate(limit) + self.mark_sunk();
         self.remove_escaped(escaped);
         self.emit();
         lap(&mut clock, &mut self.times.integrate);
@@ -804,7 +808,25 @@ impl Simulation {
         escaped
     }
 
-    /// Stage 7: removes the `escaped` particles marked by [`Simulation::integrate`].
+    /// Stage 7, for sinks: marks the particles inside a sink (and not marked
+    /// already by the walls) for removal with the escaped ones; returns how
+    /// many.
+    fn mark_sunk(&mut self) -> usize {
+        if self.sinks.is_empty() {
+            return 0;
+        }
+        let sinks = &self.sinks;
+        self.escaped
+            .par_iter_mut()
+            .zip(self.particles.position.par_iter())
+            .with_min_len(4096)
+            .filter(|(e, x)| !**e && sinks.iter().any(|s| s.contains(**x)))
+            .map(|(e, _)| *e = true)
+            .count()
+    }
+
+    /// Stage 7: removes the `escaped` particles marked by [`Simulation::integrate`]
+    /// and [`Simulation::mark_sunk`].
     fn remove_escaped(&mut self, escaped: usize) {
         if escaped > 0 {
             let keep: Vec<bool> = self.escaped.iter().map(|&e| !e).collect();

@@ -48,6 +48,16 @@ pub struct SceneFile {
     pub solid: Vec<S<SolidFile>>,
     #[serde(default)]
     pub emitter: Vec<S<EmitterFile>>,
+    #[serde(default)]
+    pub sink: Vec<S<SinkFile>>,
+}
+
+/// One `[[sink]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinkFile {
+    pub min: S<[f64; 3]>,
+    pub max: S<[f64; 3]>,
 }
 
 /// One `[[emitter]]`.

@@ -207,6 +207,16 @@ pub fn check(scene: &Scene) -> Result<(), FillError> {
                 ),
             });
         }
+        if let Some(k) = scene.sinks.iter().position(|s| s.contains(p)) {
+            return Err(FillError {
+                body: b,
+                message: format!(
+                    "body {b} puts fluid at {}, inside sink {k}, which would remove it at the \
+                     first step",
+                    Vector(p)
+                ),
+            });
+        }
         if let Some(&other) = earlier[b]
             .iter()
             .find(|&&o| scene.bodies[o].shape.contains(p))

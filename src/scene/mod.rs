@@ -26,7 +26,7 @@ pub use crate::hash::CellSize;
 use crate::hash::table::TableConfig;
 use crate::hash::{CellGeometry, KeyWidth};
 use crate::solids::Solid;
-use crate::sources::Emitter;
+use crate::sources::{Emitter, Sink};
 use file::{S, SceneFile, ShapeName};
 pub use fill::InitialState;
 pub use output::{Compression, Encoding, Output, PointArray};
@@ -333,6 +333,9 @@ pub struct Scene {
     /// The inflows, in file order.
     #[serde(default)]
     pub emitters: Vec<Emitter>,
+    /// The regions that remove the fluid entering them, in file order.
+    #[serde(default)]
+    pub sinks: Vec<Sink>,
     /// What frames hold and how they are compressed.
     #[serde(default)]
     pub output: Output,

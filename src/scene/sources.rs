@@ -1,24 +1,72 @@
-//! Consumes the `[[emitter]]` entries of a scene file's mirror and produces
-//! validated [`Emitter`]s: every key checked, each opening inside the
-//! domain and outside every solid.
+//! Consumes the `[[emitter]]` and `[[sink]]` entries of a scene file's
+//! mirror and produces validated [`Emitter`]s and [`Sink`]s: every key
+//! checked, each opening inside the domain, outside every solid and every
+//! sink, each sink a box that meets the domain.
 
 use std::ops::Range;
 
-use super::file::{EmitterFile, OpeningName};
+use super::file::{EmitterFile, OpeningName, SinkFile};
 use super::fill::MAX_PARTICLES;
 use super::validate::Validator;
 use super::{Domain, S, Vector};
 use crate::error::SceneError;
 use crate::solids::Solid;
-use crate::sources::{Emitter, Opening};
+use crate::sources::{Emitter, Opening, Sink};
 
 impl Validator<'_> {
-    /// Validates every `[[emitter]]` against `domain` and `solids`.
+    /// Validates every `[[sink]]`: `max` above `min` on every axis, and the
+    /// box meeting `domain`.
+    pub(super) fn sinks(
+        &self,
+        files: Vec<S<SinkFile>>,
+        domain: &Domain,
+    ) -> Result<Vec<Sink>, SceneError> {
+        let mut sinks = Vec::new();
+        for (i, f) in files.into_iter().enumerate() {
+            let span = f.span();
+            let f = f.into_inner();
+            let sink = Sink {
+                min: self.vector("min", &f.min)?,
+                max: self.vector("max", &f.max)?,
+            };
+            if let Some(a) = (0..3).find(|&a| sink.max[a] <= sink.min[a]) {
+                return Err(self.error(
+                    f.max.span(),
+                    format!(
+                        "sink {i}: `max` must be above `min` on every axis, but on {} it is {} \
+                         against {}",
+                        ["x", "y", "z"][a],
+                        sink.max[a],
+                        sink.min[a]
+                    ),
+                ));
+            }
+            if sink.max.cmplt(domain.min).any() || sink.min.cmpgt(domain.max).any() {
+                return Err(self.error(
+                    span,
+                    format!(
+                        "sink {i} ({} to {}) lies outside the domain {} to {}, so it would \
+                         remove nothing",
+                        Vector(sink.min),
+                        Vector(sink.max),
+                        Vector(domain.min),
+                        Vector(domain.max)
+                    ),
+                ));
+            }
+            sinks.push(sink);
+        }
+        Ok(sinks)
+    }
+
+    /// Validates every `[[emitter]]` against `domain`, `solids` and
+    /// `sinks`.
     pub(super) fn emitters(
         &self,
         files: Vec<S<EmitterFile>>,
         domain: &Domain,
         solids: &[Solid],
+        sinks: &[Sink],
         spacing: f64,
     ) -> Result<Vec<Emitter>, SceneError> {
         files
@@ -26,7 +74,21 @@ impl Validator<'_> {
             .enumerate()
             .map(|(i, f)| {
                 let span = f.span();
-                self.emitter(i, f.into_inner(), span, (domain, solids, spacing))
+                let emitter =
+                    self.emitter(i, f.into_inner(), span.clone(), (domain, solids, spacing))?;
+                let layer = emitter.layer(spacing);
+                for (k, sink) in sinks.iter().enumerate() {
+                    if let Some(p) = layer.iter().find(|&&p| sink.contains(p)) {
+                        return Err(self.error(
+                            span,
+                            format!(
+                                "emitter {i} lets fluid in at {}, inside sink {k}",
+                                Vector(*p)
+                            ),
+                        ));
+                    }
+                }
+                Ok(emitter)
             })
             .collect()
     }

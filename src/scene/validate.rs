@@ -169,7 +169,8 @@ impl Validator<'_> {
             (&domain, &solids),
             (rho0, h, time_step),
         )?;
-        let emitters = self.emitters(f.emitter, &domain, &solids, spacing)?;
+        let sinks = self.sinks(f.sink, &domain)?;
+        let emitters = self.emitters(f.emitter, &domain, &solids, &sinks, spacing)?;
         let mut bodies = Vec::new();
         let mut spans = Vec::new();
         for (i, b) in f.body.into_iter().enumerate() {
@@ -207,6 +208,7 @@ impl Validator<'_> {
             bodies,
             solids,
             emitters,
+            sinks,
             output,
             tension,
         };

@@ -1,10 +1,30 @@
-//! Consumes the validated `[[emitter]]` entries of a scene and produces the
-//! particles they let in: an inflow through a disc or a rectangle, a
-//! lattice layer at a time, so that the volume rate is area x speed.
+//! Consumes the validated `[[emitter]]` and `[[sink]]` entries of a scene
+//! and produces the particles they let in and take out: an inflow through a
+//! disc or a rectangle, a lattice layer at a time, so that the volume rate
+//! is area x speed; and box regions that remove the fluid entering them.
 
 use glam::DVec3;
 
 use crate::solids::frame_of;
+
+/// A box region that removes every particle inside it at the end of a
+/// step, counted as removed like one that left through an open side: a
+/// drain, a plughole, the far end of a channel.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Sink {
+    /// Lower corner (m).
+    pub min: DVec3,
+    /// Upper corner (m), above `min` on every axis.
+    pub max: DVec3,
+}
+
+impl Sink {
+    /// True when `x` lies in the box (its faces included).
+    #[inline]
+    pub fn contains(&self, x: DVec3) -> bool {
+        x.cmpge(self.min).all() && x.cmple(self.max).all()
+    }
+}
 
 /// The opening an emitter lets fluid in through.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -198,3 +198,80 @@ fn bad_emitters_are_refused_naming_the_key_and_the_rule() {
         .to_string();
     assert!(e.contains("inside solid"), "{e}");
 }
+
+/// The jet in a closed box whose lowest 0.2 m are a sink.
+fn jet_into_a_sink() -> String {
+    jet(SQUARE, 9.8).replace("walls = \"open\"", "walls = \"reflect\"")
+        + "[[sink]]\nmin = [0.0, 0.0, 0.0]\nmax = [1.5, 0.2, 0.4]\n"
+}
+
+#[test]
+fn a_sink_removes_the_fluid_entering_it_and_counts_it_as_removed() {
+    let s = scene(&jet_into_a_sink());
+    let mut sim = Simulation::new(&s);
+    while sim.time() < 0.6 {
+        sim.step();
+        let inside = sim
+            .particles()
+            .position
+            .iter()
+            .filter(|x| x.y <= 0.2)
+            .count();
+        assert_eq!(
+            inside,
+            0,
+            "a particle stayed in the sink at t = {}",
+            sim.time()
+        );
+    }
+    assert!(
+        sim.removed() > 100,
+        "the jet should fall into the sink: {}",
+        sim.removed()
+    );
+    assert_eq!(
+        sim.particles().len() as u64,
+        sim.emitted() - sim.removed(),
+        "every emitted particle is here or counted as removed"
+    );
+}
+
+#[test]
+fn bad_sinks_are_refused_naming_the_key_and_the_rule() {
+    let base = jet_into_a_sink();
+    for (from, to, says) in [
+        (
+            "max = [1.5, 0.2, 0.4]",
+            "max = [1.5, 0.0, 0.4]",
+            "`max` must be above `min`",
+        ),
+        (
+            "min = [0.0, 0.0, 0.0]\nmax = [1.5, 0.2",
+            "min = [3.0, 0.0, 0.0]\nmax = [4.5, 0.2",
+            "outside the domain",
+        ),
+        (
+            "max = [1.5, 0.2, 0.4]",
+            "max = [1.5, 0.9, 0.4]",
+            "inside sink 0",
+        ),
+        (
+            "max = [1.5, 0.2, 0.4]",
+            "max = [1.5, 0.2, 0.4]\nradius = 1.0",
+            "unknown field `radius`",
+        ),
+    ] {
+        let text = base.replace(from, to);
+        let e = Scene::parse(&text, "test.toml", "test", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says) && e.starts_with("test.toml:"), "{to}: {e}");
+    }
+    let pool = format!(
+        "{base}[[body]]\nshape = \"box\"\nmin = [0.5, 0.05, 0.05]\nmax = [0.7, 0.3, 0.3]\n"
+    );
+    let e = Scene::parse(&pool, "test.toml", "test", &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("inside sink 0") && e.contains("body 0"), "{e}");
+}
