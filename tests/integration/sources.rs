@@ -157,6 +157,13 @@ fn a_run_with_an_emitter_counts_it_in_every_frame_and_resumes_to_identical_frame
     assert!(a == b, "{name} differs after the resume");
 }
 
+/// The message `Scene::parse` refuses `text` with.
+fn refusal(text: &str) -> String {
+    Scene::parse(text, "test.toml", "test", &[])
+        .unwrap_err()
+        .to_string()
+}
+
 #[test]
 fn bad_emitters_are_refused_naming_the_key_and_the_rule() {
     let base = jet(DISC, 9.8);
@@ -184,18 +191,13 @@ fn bad_emitters_are_refused_naming_the_key_and_the_rule() {
         ),
         ("stop = 10.0\n", "", "needs `stop`"),
     ] {
-        let text = base.replace(from, to);
-        let e = Scene::parse(&text, "test.toml", "test", &[])
-            .unwrap_err()
-            .to_string();
+        let e = refusal(&base.replace(from, to));
         assert!(e.contains(says) && e.starts_with("test.toml:"), "{to}: {e}");
     }
     let inside = format!(
         "{base}\n[[solid]]\nshape = \"sphere\"\ncenter = [0.05, 0.8, 0.2]\nradius = 0.05\n"
     );
-    let e = Scene::parse(&inside, "test.toml", "test", &[])
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&inside);
     assert!(e.contains("inside solid"), "{e}");
 }
 
@@ -261,17 +263,12 @@ fn bad_sinks_are_refused_naming_the_key_and_the_rule() {
             "unknown field `radius`",
         ),
     ] {
-        let text = base.replace(from, to);
-        let e = Scene::parse(&text, "test.toml", "test", &[])
-            .unwrap_err()
-            .to_string();
+        let e = refusal(&base.replace(from, to));
         assert!(e.contains(says) && e.starts_with("test.toml:"), "{to}: {e}");
     }
     let pool = format!(
         "{base}[[body]]\nshape = \"box\"\nmin = [0.5, 0.05, 0.05]\nmax = [0.7, 0.3, 0.3]\n"
     );
-    let e = Scene::parse(&pool, "test.toml", "test", &[])
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&pool);
     assert!(e.contains("inside sink 0") && e.contains("body 0"), "{e}");
 }
