@@ -420,28 +420,7 @@ fn partition_run(args: PartitionArgs) -> anyhow::Result<()> {
     let ranks: Vec<usize> = args.ranks.iter().map(|&n| n as usize).collect();
     let reports = pool.install(|| distributed::plan(&sim, args.curve, &ranks));
     for r in &reports {
-        let kb = |b: u64| b as f64 / 1e3;
-        println!(
-            "{}: {} particles in {} cells, {} ranks along the {:?} curve: imbalance {:.2} % \
-             (particles {:.2} %), {} empty; halo {} particles ({:.2} % of all, at most {:.2} % \
-             of a rank's own), peers at most {} (mean {:.1}); halo exchange {:.1} kB per step \
-             (at most {:.1} kB into one rank)",
-            scene.name,
-            r.particles,
-            r.cells,
-            r.ranks,
-            r.curve,
-            100.0 * r.imbalance,
-            100.0 * r.particle_imbalance,
-            r.empty_ranks,
-            r.halo,
-            100.0 * r.halo_fraction,
-            100.0 * r.max_rank_halo_fraction,
-            r.max_peers,
-            r.mean_peers,
-            kb(r.halo_bytes_per_step),
-            kb(r.max_rank_halo_bytes_per_step),
-        );
+        println!("{}", partition_line(&scene.name, r));
         println!("{}", serde_json::to_string(r)?);
     }
     if let Some(path) = &args.per_rank {
@@ -449,6 +428,31 @@ fn partition_run(args: PartitionArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The summary line of partition `r` of scene `name`.
+fn partition_line(name: &str, r: &crate::distributed::PartitionReport) -> String {
+    let kb = |b: u64| b as f64 / 1e3;
+    format!(
+        "{name}: {} particles in {} cells, {} ranks along the {:?} curve: imbalance {:.2} % \
+         (particles {:.2} %), {} empty; halo {} particles ({:.2} % of all, at most {:.2} % \
+         of a rank's own), peers at most {} (mean {:.1}); halo exchange {:.1} kB per step \
+         (at most {:.1} kB into one rank)",
+        r.particles,
+        r.cells,
+        r.ranks,
+        r.curve,
+        100.0 * r.imbalance,
+        100.0 * r.particle_imbalance,
+        r.empty_ranks,
+        r.halo,
+        100.0 * r.halo_fraction,
+        100.0 * r.max_rank_halo_fraction,
+        r.max_peers,
+        r.mean_peers,
+        kb(r.halo_bytes_per_step),
+        kb(r.max_rank_halo_bytes_per_step),
+    )
 }
 
 /// The per-rank rows of `reports` as CSV.
