@@ -210,9 +210,10 @@ pub struct PartitionArgs {
     /// Override a scene key, as in `sparsph run`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Rank counts to partition for, e.g. `4` or `64,1024,4096`.
+    /// Rank counts to partition for, e.g. `4` or `64,1024,4096` (up to
+    /// 65 536).
     #[arg(long, value_delimiter = ',', required = true,
-          value_parser = clap::value_parser!(u32).range(1..=1 << 20))]
+          value_parser = clap::value_parser!(u32).range(1..=1 << 16))]
     pub ranks: Vec<u32>,
     /// The curve the ranks' ranges follow.
     #[arg(long, value_enum, default_value_t = crate::distributed::Curve::Hilbert)]

@@ -820,9 +820,12 @@ impl Simulation {
             .par_iter_mut()
             .zip(self.particles.position.par_iter())
             .with_min_len(4096)
-            .filter(|(e, x)| !**e && sinks.iter().any(|s| s.contains(**x)))
-            .map(|(e, _)| *e = true)
-            .count()
+            .map(|(e, x)| {
+                let sunk = !*e && sinks.iter().any(|s| s.contains(*x));
+                *e |= sunk;
+                sunk as usize
+            })
+            .sum()
     }
 
     /// Stage 7: removes the `escaped` particles marked by [`Simulation::integrate`]

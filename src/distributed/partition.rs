@@ -138,40 +138,17 @@ impl Partition {
     /// computing it gets the same cuts.
     pub fn new(loads: &CellLoads, curve: Curve, ranks: usize) -> Self {
         assert!(ranks >= 1, "at least one rank");
-        let bits = loads.bits;
-        let loads = &loads.cells;
-        let mut order: Vec<u32> = (0..loads.len() as u32).collect();
-        if curve == Curve::Hilbert {
-            // From the corner of the occupied cells' box, in as few bits as
-            // it needs: the curve's top-level octants then split the box
-            // only where it is wider than a power of two, not at the key
-            // range's centre planes (through the middle of the domain,
-            // where a drop on them would be cut in two curve pieces).
-            let lo = loads.iter().fold(I64Vec3::MAX, |m, l| m.min(l.cell));
-            let hi = loads.iter().fold(I64Vec3::MIN, |m, l| m.max(l.cell));
-            let span = (hi - lo).max_element().max(1) as u64;
-            let bits = (u64::BITS - span.leading_zeros()).min(bits);
-            let index: Vec<u128> = loads
-                .par_iter()
-                .map(|l| {
-                    let c = (l.cell - lo).to_array().map(|c| c as u64);
-                    hilbert_index(c, bits)
-                })
-                .collect();
-            // Indices are distinct (cells are), so the order is unique.
-            order.par_sort_unstable_by_key(|&c| index[c as usize]);
-        }
-        let mut prefix = Vec::with_capacity(loads.len() + 1);
+        let cells = &loads.cells;
+        let order = match curve {
+            Curve::Morton => (0..cells.len() as u32).collect(),
+            Curve::Hilbert => hilbert_order(cells, loads.bits),
+        };
+        let mut prefix = Vec::with_capacity(cells.len() + 1);
         prefix.push(0u64);
         for &c in &order {
-            prefix.push(prefix.last().unwrap() + loads[c as usize].cost);
+            prefix.push(prefix.last().unwrap() + cells[c as usize].cost);
         }
-        let mut gap = vec![false; loads.len()];
-        for k in 1..order.len() {
-            let step = loads[order[k] as usize].cell - loads[order[k - 1] as usize].cell;
-            gap[k] = step.abs().max_element() > 1;
-        }
-        let bounds = cuts(&prefix, &gap, ranks);
+        let bounds = cuts(&prefix, &clean_cuts(cells, &order), ranks);
         Partition {
             curve,
             order,
@@ -201,16 +178,77 @@ impl Partition {
     }
 }
 
+/// The cells (indices into `cells`, of keys with `bits` bits per axis) in
+/// Hilbert order, taken from the corner of the occupied cells' box in as
+/// few bits as it needs: the curve's top-level octants then split the box
+/// only where it is wider than a power of two, not at the key range's
+/// centre planes (through the middle of the domain, where a drop on them
+/// would be cut in two curve pieces).
+fn hilbert_order(cells: &[CellLoad], bits: u32) -> Vec<u32> {
+    let mut order: Vec<u32> = (0..cells.len() as u32).collect();
+    let Some(first) = cells.first() else {
+        return order;
+    };
+    let lo = cells.iter().fold(first.cell, |m, l| m.min(l.cell));
+    let hi = cells.iter().fold(first.cell, |m, l| m.max(l.cell));
+    let span = (hi - lo).max_element().max(1) as u64;
+    let bits = (u64::BITS - span.leading_zeros()).min(bits);
+    let index: Vec<u128> = cells
+        .par_iter()
+        .map(|l| hilbert_index((l.cell - lo).to_array().map(|c| c as u64), bits))
+        .collect();
+    // Indices are distinct (cells are), so the order is unique.
+    order.par_sort_unstable_by_key(|&c| index[c as usize]);
+    order
+}
+
+/// Each occupied cell's index in `cells`, by its coordinates.
+fn cell_index(cells: &[CellLoad]) -> HashMap<I64Vec3, u32, ahash::RandomState> {
+    let hasher = ahash::RandomState::with_seeds(1, 2, 3, 4);
+    let mut index = HashMap::with_capacity_and_hasher(cells.len(), hasher);
+    index.extend(cells.iter().enumerate().map(|(c, l)| (l.cell, c as u32)));
+    index
+}
+
+/// For each position `k` of the curve `order` (of `cells`), whether a cut
+/// before it is clean: no cell before it has a stencil neighbour at or
+/// after it, so the two sides exchange nothing (between two droplets).
+fn clean_cuts(cells: &[CellLoad], order: &[u32]) -> Vec<bool> {
+    let index = cell_index(cells);
+    let mut position = vec![0u32; cells.len()];
+    for (k, &c) in order.iter().enumerate() {
+        position[c as usize] = k as u32;
+    }
+    // The furthest curve position among each position's stencil cells.
+    let reach: Vec<u32> = order
+        .par_iter()
+        .map(|&c| {
+            OFFSETS
+                .iter()
+                .filter_map(|&o| index.get(&(cells[c as usize].cell + o)))
+                .map(|&d| position[d as usize])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut furthest = 0u32;
+    let mut clean = vec![false; order.len()];
+    for k in 1..order.len() {
+        furthest = furthest.max(reach[k - 1]);
+        clean[k] = furthest < k as u32;
+    }
+    clean
+}
+
 /// How far (a fraction of the mean rank cost) a cut may move from its
-/// share to fall in a gap of the curve, where the cells on its two sides
-/// are not in each other's stencil: between two droplets, so that they end
-/// up on different ranks whole and exchange nothing. It bounds the
-/// imbalance the gaps add to twice this.
+/// share to fall in a clean gap of the curve ([`clean_cuts`]): between two
+/// droplets, so that they end up on different ranks whole and exchange
+/// nothing. It bounds the imbalance the gaps add to twice this.
 pub const CUT_SLACK: f64 = 0.02;
 
 /// The `ranks + 1` bounds of the ranges for running costs `prefix` (from 0,
-/// one more entry than cells), where `gap[k]` says that cells `k - 1` and
-/// `k` of the curve are not neighbours: each inner cut at the gap nearest
+/// one more entry than cells), where `gap[k]` says that a cut before cell
+/// `k` of the curve is clean ([`clean_cuts`]): each inner cut at the gap nearest
 /// its share within [`CUT_SLACK`] of it, else where the running cost is
 /// nearest the share; never before the previous cut.
 fn cuts(prefix: &[u64], gap: &[bool], ranks: usize) -> Vec<usize> {
@@ -374,9 +412,7 @@ impl PartitionReport {
         let ranks = partition.ranks();
         let owner = partition.owners();
         let cells = &loads.cells;
-        let hasher = ahash::RandomState::with_seeds(1, 2, 3, 4);
-        let mut index = HashMap::with_capacity_and_hasher(cells.len(), hasher);
-        index.extend(cells.iter().enumerate().map(|(c, l)| (l.cell, c as u32)));
+        let index = cell_index(cells);
         let sums = cells
             .par_iter()
             .enumerate()
@@ -467,6 +503,9 @@ fn rank_loads(loads: &[CellLoad], partition: &Partition, mut sums: HaloSums) -> 
 /// The particles of `sim` (indices in its cell order) in the halo of
 /// `rank`: those of other ranks' cells whose searched stencil holds an
 /// occupied cell of `rank`. What [`RankLoad::halo`] counts, as a set.
+/// With wide keys the neighbour search also searches both halves of an axis
+/// for particles within `1e-6` cells of their cell's middle; the plan puts
+/// them in one octant, so for those rare particles the set can fall short.
 pub fn halo_of(
     sim: &Simulation,
     loads: &CellLoads,
@@ -477,12 +516,7 @@ pub fn halo_of(
     let geometry = *sim.hash().geometry();
     let starts = sim.hash().starts();
     let positions = &sim.particles().position;
-    let index: HashMap<I64Vec3, u32> = loads
-        .cells
-        .iter()
-        .enumerate()
-        .map(|(c, l)| (l.cell, c as u32))
-        .collect();
+    let index = cell_index(&loads.cells);
     let mut halo = Vec::new();
     for (c, l) in loads
         .cells
@@ -575,7 +609,8 @@ mod tests {
 
     #[test]
     fn cuts_fall_where_the_running_cost_is_nearest_its_share() {
-        // Running costs 0, 1, 2, 10, 11, 12: half of 12 is nearest 2 (at 2).
+        // Running costs 0, 1, 2, 10, 11, 12: half of 12 is 6, as far from 2
+        // (at 2) as from 10 (at 3); the tie goes to the earlier cut.
         let prefix = [0, 1, 2, 10, 11, 12];
         let none = [false; 5];
         assert_eq!(cuts(&prefix, &none, 2), vec![0, 2, 5]);
@@ -592,6 +627,35 @@ mod tests {
         let mut far = vec![false; 100];
         far[60] = true;
         assert_eq!(cuts(&prefix, &far, 2), vec![0, 50, 100]);
+    }
+
+    #[test]
+    fn a_cut_is_clean_only_when_no_earlier_cell_reaches_past_it() {
+        let at = |xs: &[i64]| CellLoads {
+            cells: xs
+                .iter()
+                .map(|&x| row(x + 1, 1).cells[x as usize])
+                .collect(),
+            halves: false,
+            bits: 21,
+        };
+        // 0, 5, 1: the curve jumps twice, but cell 0 neighbours cell 1 after both jumps.
+        let jumping = at(&[0, 5, 1]);
+        assert_eq!(
+            clean_cuts(&jumping.cells, &[0, 1, 2]),
+            [false, false, false]
+        );
+        let sorted = at(&[0, 1, 5]);
+        assert_eq!(clean_cuts(&sorted.cells, &[0, 1, 2]), [false, false, true]);
+    }
+
+    #[test]
+    fn a_scene_without_cells_partitions_into_empty_ranks() {
+        let loads = row(0, 1);
+        for curve in [Curve::Morton, Curve::Hilbert] {
+            let report = PartitionReport::new(&loads, &Partition::new(&loads, curve, 4));
+            assert_eq!((report.cells, report.empty_ranks, report.halo), (0, 4, 0));
+        }
     }
 
     #[test]

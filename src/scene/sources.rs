@@ -5,6 +5,8 @@
 
 use std::ops::Range;
 
+use glam::DVec3;
+
 use super::file::{EmitterFile, OpeningName, SinkFile};
 use super::fill::MAX_PARTICLES;
 use super::validate::Validator;
@@ -60,14 +62,15 @@ impl Validator<'_> {
     }
 
     /// Validates every `[[emitter]]` against `domain`, `solids` and
-    /// `sinks`.
+    /// `sinks`: no sink may hold a point of the opening's layer or of its
+    /// `channel` (the support radius downstream, where new layers go).
     pub(super) fn emitters(
         &self,
         files: Vec<S<EmitterFile>>,
         domain: &Domain,
         solids: &[Solid],
         sinks: &[Sink],
-        spacing: f64,
+        (spacing, channel): (f64, f64),
     ) -> Result<Vec<Emitter>, SceneError> {
         files
             .into_iter()
@@ -76,13 +79,25 @@ impl Validator<'_> {
                 let span = f.span();
                 let emitter =
                     self.emitter(i, f.into_inner(), span.clone(), (domain, solids, spacing))?;
-                let layer = emitter.layer(spacing);
+                // The opening and its channel (one support radius downstream),
+                // where each new layer is placed.
+                let steps = (channel / spacing).ceil() as usize;
+                let path: Vec<DVec3> = emitter
+                    .layer(spacing)
+                    .into_iter()
+                    .flat_map(|p| {
+                        (0..=steps).map(move |k| {
+                            p + emitter.normal * (k as f64 * channel / steps.max(1) as f64)
+                        })
+                    })
+                    .collect();
                 for (k, sink) in sinks.iter().enumerate() {
-                    if let Some(p) = layer.iter().find(|&&p| sink.contains(p)) {
+                    if let Some(p) = path.iter().find(|&&p| sink.contains(p)) {
                         return Err(self.error(
                             span,
                             format!(
-                                "emitter {i} lets fluid in at {}, inside sink {k}",
+                                "emitter {i} lets fluid in at {}, inside sink {k} or within one \
+                                 support radius upstream of it",
                                 Vector(*p)
                             ),
                         ));

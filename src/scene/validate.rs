@@ -170,7 +170,7 @@ impl Validator<'_> {
             (rho0, h, time_step),
         )?;
         let sinks = self.sinks(f.sink, &domain)?;
-        let emitters = self.emitters(f.emitter, &domain, &solids, &sinks, spacing)?;
+        let emitters = self.emitters(f.emitter, &domain, &solids, &sinks, (spacing, h))?;
         let mut bodies = Vec::new();
         let mut spans = Vec::new();
         for (i, b) in f.body.into_iter().enumerate() {

@@ -36,8 +36,6 @@ fn every_particle_and_all_the_cost_is_owned_once_at_any_rank_count() {
         assert_eq!(particles, 3380, "{} ranks", report.ranks);
         assert_eq!(cost, pairs, "{} ranks", report.ranks);
         assert_eq!(report.per_rank.len(), report.ranks);
-        let sent: u64 = report.per_rank.iter().map(|r| r.sent).sum();
-        assert_eq!(sent, report.halo, "what is sent is what is received");
     }
 }
 

@@ -266,6 +266,12 @@ fn bad_sinks_are_refused_naming_the_key_and_the_rule() {
         let e = refusal(&base.replace(from, to));
         assert!(e.contains(says) && e.starts_with("test.toml:"), "{to}: {e}");
     }
+    let downstream = format!("{base}[[sink]]\nmin = [0.058, 0.7, 0.1]\nmax = [0.3, 0.9, 0.3]\n");
+    let e = refusal(&downstream);
+    assert!(
+        e.contains("sink 1 or within one support radius upstream"),
+        "{e}"
+    );
     let pool = format!(
         "{base}[[body]]\nshape = \"box\"\nmin = [0.5, 0.05, 0.05]\nmax = [0.7, 0.3, 0.3]\n"
     );
