@@ -6,7 +6,7 @@
 
 pub mod partition;
 
-pub use partition::{CellLoad, CellLoads, Curve, Partition, PartitionReport, RankLoad};
+pub use partition::{CellLoad, CellLoads, Curve, CurveOrder, Partition, PartitionReport, RankLoad};
 
 use crate::Simulation;
 use crate::hash::KeyWidth;
@@ -22,11 +22,13 @@ pub fn key_bits(sim: &Simulation) -> u32 {
 }
 
 /// The partition of `sim`'s current cells along `curve` for each rank
-/// count of `ranks`, from one pass over its neighbour lists.
+/// count of `ranks`, from one pass over its neighbour lists and one
+/// ordering along the curve.
 pub fn plan(sim: &Simulation, curve: Curve, ranks: &[usize]) -> Vec<PartitionReport> {
     let loads = CellLoads::of(sim);
+    let along = CurveOrder::new(&loads, curve);
     ranks
         .iter()
-        .map(|&n| PartitionReport::new(&loads, &Partition::new(&loads, curve, n)))
+        .map(|&n| PartitionReport::new(&loads, &along.cut(n)))
         .collect()
 }

@@ -131,13 +131,23 @@ pub struct Partition {
     bounds: Vec<usize>,
 }
 
-impl Partition {
-    /// Cuts `loads` along `curve` into `ranks` ranges: the cut after rank
-    /// `r` is at the cell where the running cost is nearest `(r + 1) /
-    /// ranks` of the total. Integer sums throughout, so every rank
-    /// computing it gets the same cuts.
-    pub fn new(loads: &CellLoads, curve: Curve, ranks: usize) -> Self {
-        assert!(ranks >= 1, "at least one rank");
+/// The cells along a curve with what every cut of it reads: the running
+/// costs and where a cut is clean. Computed once per curve, cut for any
+/// number of ranks.
+#[derive(Clone, Debug)]
+pub struct CurveOrder {
+    curve: Curve,
+    /// Indices into the loads, in curve order.
+    order: Vec<u32>,
+    /// `prefix[k]`: the cost of the first `k` cells of `order`.
+    prefix: Vec<u64>,
+    /// `clean[k]`: a cut before cell `k` of `order` is clean ([`clean_cuts`]).
+    clean: Vec<bool>,
+}
+
+impl CurveOrder {
+    /// The cells of `loads` along `curve`.
+    pub fn new(loads: &CellLoads, curve: Curve) -> Self {
         let cells = &loads.cells;
         let order = match curve {
             Curve::Morton => (0..cells.len() as u32).collect(),
@@ -148,12 +158,34 @@ impl Partition {
         for &c in &order {
             prefix.push(prefix.last().unwrap() + cells[c as usize].cost);
         }
-        let bounds = cuts(&prefix, &clean_cuts(cells, &order), ranks);
-        Partition {
+        let clean = clean_cuts(cells, &order);
+        CurveOrder {
             curve,
             order,
-            bounds,
+            prefix,
+            clean,
         }
+    }
+
+    /// The cells cut into `ranks` ranges: the cut after rank `r` is at the
+    /// cell where the running cost is nearest `(r + 1) / ranks` of the
+    /// total (or at a clean cut near it, see [`cuts`]). Integer sums
+    /// throughout, so every rank computing it gets the same cuts.
+    pub fn cut(&self, ranks: usize) -> Partition {
+        assert!(ranks >= 1, "at least one rank");
+        Partition {
+            curve: self.curve,
+            order: self.order.clone(),
+            bounds: cuts(&self.prefix, &self.clean, ranks),
+        }
+    }
+}
+
+impl Partition {
+    /// Cuts `loads` along `curve` into `ranks` ranges
+    /// ([`CurveOrder::cut`]).
+    pub fn new(loads: &CellLoads, curve: Curve, ranks: usize) -> Self {
+        CurveOrder::new(loads, curve).cut(ranks)
     }
 
     /// Number of ranks.
