@@ -200,6 +200,10 @@ pub struct RunArgs {
     /// (as `sparsph surface` does with its defaults).
     #[arg(long)]
     pub surface: bool,
+    /// Under `mpirun -n N` (a build with the `mpi` feature): the curve the
+    /// ranks' territories follow.
+    #[arg(long, value_enum, default_value_t = crate::distributed::Curve::Hilbert)]
+    pub curve: crate::distributed::Curve,
 }
 
 /// Arguments of `sparsph partition`.
@@ -516,6 +520,23 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         (Some(_), None) => None,
         _ => Some(load_scene(args.scene.as_deref(), &overrides)?),
     };
+    #[cfg(feature = "mpi")]
+    if let Some(world) = crate::distributed::mpi::Mpi::init() {
+        use crate::distributed::comm::Comm;
+        if world.size() > 1 {
+            // MPI is called from this thread only (funneled): the stages'
+            // parallel loops run on the global pool while it waits.
+            drop(pool);
+            let mut global = rayon::ThreadPoolBuilder::new();
+            if let Some(t) = args.threads {
+                global = global.num_threads(t);
+            }
+            global
+                .build_global()
+                .context("cannot start the worker threads")?;
+            return run_distributed(&args, scene, world, rayon::current_num_threads());
+        }
+    }
     let frames = scene.as_ref().map_or(0, |s| s.frames);
     let bar = if std::io::stderr().is_terminal() {
         let bar = ProgressBar::new(frames as u64);
@@ -588,6 +609,86 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
         pool.current_num_threads(),
         summary.pvd.display(),
     );
+    Ok(())
+}
+
+/// `sparsph run` as one rank of a distributed run (`mpirun -n N`, N > 1):
+/// refuses what distributed runs do not do yet, and prints the summary
+/// on rank 0.
+#[cfg(feature = "mpi")]
+fn run_distributed(
+    args: &RunArgs,
+    scene: Option<crate::Scene>,
+    world: crate::distributed::mpi::Mpi,
+    threads: usize,
+) -> anyhow::Result<()> {
+    use crate::distributed::comm::Comm;
+    use crate::distributed::run::{RankedSettings, resume_ranked, run_ranked};
+    let refused: Vec<&str> = [
+        ("--hash-stats", args.hash_stats),
+        ("--surface", args.surface),
+    ]
+    .into_iter()
+    .filter_map(|(flag, given)| given.then_some(flag))
+    .collect();
+    anyhow::ensure!(
+        refused.is_empty(),
+        "a distributed run (mpirun -n {}) writes no hash statistics or surfaces yet; drop {} \
+         (or run `sparsph surface` on its folder afterwards)",
+        world.size(),
+        refused.join(", ")
+    );
+    let rank = world.rank();
+    let settings = RankedSettings {
+        curve: args.curve,
+        force: args.force,
+        checkpoint_every: args
+            .checkpoint_every
+            .unwrap_or(run::DEFAULT_CHECKPOINT_EVERY),
+    };
+    let ran = match &args.resume {
+        Some(dir) => resume_ranked(dir, scene.as_ref(), args.frames, world, settings),
+        None => {
+            let scene = scene
+                .as_ref()
+                .expect("a run that does not resume loads its scene");
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| Path::new("out").join(&scene.name));
+            run_ranked(scene, &out, world, settings)
+        }
+    };
+    let s = match ran {
+        Ok(s) => s,
+        // Every rank holds the same error: rank 0 reports it (and the
+        // job's exit code), the others end quietly.
+        Err(_) if rank != 0 => return Ok(()),
+        Err(e) => return Err(e.into()),
+    };
+    if rank == 0 {
+        let steps = s.steps.max(1);
+        println!(
+            "{}: {} particles at the end, {} steps ({} neighbour searches), {} frames in {:.2} s \
+             wall ({:.2} s stepping), {} ranks x {threads} threads, {:.0} bytes per step \
+             exchanged in all ({:.0} by the busiest rank), {} rebalances on rank 0 -> {}",
+            s.pvd
+                .file_stem()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            s.particles,
+            s.steps,
+            s.searches,
+            s.frames,
+            s.wall.as_secs_f64(),
+            s.stepping.as_secs_f64(),
+            s.ranks,
+            s.particle_bytes as f64 / steps as f64,
+            s.most_particle_bytes as f64 / steps as f64,
+            s.traffic.rebalances,
+            s.pvd.display(),
+        );
+    }
     Ok(())
 }
 

@@ -116,6 +116,18 @@ pub enum Error {
         hint: &'static str,
     },
 
+    /// A rank of a distributed run failed; every rank stops with this
+    /// error, which names the first rank that failed and why.
+    #[error("rank {rank} of {ranks} stopped the distributed run: {message}")]
+    Rank {
+        /// The lowest rank that failed.
+        rank: usize,
+        /// Ranks in the run.
+        ranks: usize,
+        /// Its error, printed.
+        message: String,
+    },
+
     /// A request the library cannot honour as asked: settings out of range, or a capability
     /// this build leaves out.
     #[error("{0}")]

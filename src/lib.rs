@@ -11,7 +11,8 @@
 //! those stages in order; [`io`] writes VTK frames, [`run`] drives a
 //! whole run for the [`cli`], and [`surface`] reconstructs the fluid's free
 //! surface of its frames; [`distributed`] plans the partition of a
-//! scene's cells among processes. [`random`] is the seeded generator of the
+//! scene's cells among processes and runs a simulation over several of
+//! them, each stepping its part with the [`peers`] it trades with. [`random`] is the seeded generator of the
 //! benchmarks, tools and tests.
 
 pub mod bench;
@@ -27,6 +28,7 @@ pub mod kernel;
 pub mod measure;
 pub mod neighbors;
 pub mod particles;
+pub mod peers;
 pub mod random;
 pub mod run;
 pub mod scene;

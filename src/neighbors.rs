@@ -5,7 +5,7 @@
 
 use std::ops::Range;
 
-use glam::{DVec3, I64Vec3, Vec4};
+use glam::{DVec3, Vec4};
 use rayon::prelude::*;
 
 use crate::hash::stats::{LookupCounts, LookupRecorder, NoCount};
@@ -127,25 +127,7 @@ impl<K: CellKey> StencilCache<K> {
         if geometry.cell_size == CellSize::H {
             &self.around
         } else {
-            // Upper half of the cell on an axis: search offsets 0 and +1 there,
-            // lower half: -1 and 0 (see `CellSize::TwoH`); with wide keys,
-            // within `HALF_SLACK` of the middle, all three.
-            let slack = match K::WIDTH {
-                KeyWidth::Narrow => 0.0,
-                KeyWidth::Wide => HALF_SLACK,
-            };
-            let s = geometry.scaled(x);
-            let f = s - s.floor();
-            let upper = f.cmpge(DVec3::splat(0.5 - slack));
-            let lower = f.cmplt(DVec3::splat(0.5 + slack));
-            let wanted = |o: I64Vec3| {
-                (0..3).all(|a| match o[a] {
-                    1 => upper.test(a),
-                    -1 => lower.test(a),
-                    _ => true,
-                })
-            };
-            self.select(wanted);
+            self.select(searched_offsets(geometry, x));
             &self.selected[..self.selected_len]
         }
     }
@@ -194,16 +176,64 @@ impl<K: CellKey> StencilCache<K> {
         &self.around
     }
 
-    fn select(&mut self, wanted: impl Fn(I64Vec3) -> bool) {
+    fn select(&mut self, wanted: u32) {
         self.selected_len = 0;
-        for (range, offset) in self.around.iter().zip(OFFSETS) {
-            if !range.is_empty() && wanted(offset) {
+        for (s, range) in self.around.iter().enumerate() {
+            if !range.is_empty() && wanted >> s & 1 == 1 {
                 self.selected[self.selected_len] = range.clone();
                 self.selected_len += 1;
             }
         }
     }
 }
+
+/// The stencil cells a particle at `x` searches, as bit `s` for offset
+/// [`OFFSETS`]`[s]`: all 27 with cells of side `h`; with cells of side
+/// `2h`, on each axis the upper half of a cell searches offsets 0 and +1
+/// and the lower half -1 and 0 (see `CellSize::TwoH`), and with wide keys,
+/// within `HALF_SLACK` of the middle, all three.
+#[inline]
+pub fn searched_offsets(geometry: &CellGeometry, x: DVec3) -> u32 {
+    if geometry.cell_size == CellSize::H {
+        return (1 << 27) - 1;
+    }
+    let slack = match geometry.key {
+        KeyWidth::Narrow => 0.0,
+        KeyWidth::Wide => HALF_SLACK,
+    };
+    let s = geometry.scaled(x);
+    let f = s - s.floor();
+    let upper = f.cmpge(DVec3::splat(0.5 - slack)).bitmask();
+    let lower = f.cmplt(DVec3::splat(0.5 + slack)).bitmask();
+    SIDES[(upper | lower << 3) as usize]
+}
+
+/// [`searched_offsets`] by the halves searched: entry `upper | lower << 3`
+/// (bit `a` of each set when the particle searches that side of axis `a`).
+const SIDES: [u32; 64] = {
+    let mut table = [0u32; 64];
+    let mut sides = 0;
+    while sides < 64 {
+        let mut s = 0;
+        while s < 27 {
+            let o = OFFSETS[s];
+            let (mut a, mut on_side) = (0, true);
+            while a < 3 {
+                let d = [o.x, o.y, o.z][a];
+                on_side &= match d {
+                    1 => sides >> a & 1 == 1,
+                    -1 => sides >> (a + 3) & 1 == 1,
+                    _ => true,
+                };
+                a += 1;
+            }
+            table[sides] |= (on_side as u32) << s;
+            s += 1;
+        }
+        sides += 1;
+    }
+    table
+};
 
 /// The mirror images of the fluid across the reflecting walls near a
 /// particle: for each wall within the support radius, positions mirrored
@@ -953,6 +983,27 @@ impl NeighborLists {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::I64Vec3;
+
+    #[test]
+    fn a_particle_searches_the_block_on_its_side_of_each_axis() {
+        let g = CellGeometry::new(DVec3::ZERO, 1.0, CellSize::TwoH);
+        let side = g.cell_side;
+        // Upper half in x, lower in y and z: offsets x in {0, 1}, y and z in {-1, 0}.
+        let x = DVec3::new(0.75, 0.25, 0.1) * side;
+        let wanted = searched_offsets(&g, x);
+        for (s, o) in OFFSETS.iter().enumerate() {
+            let expected = o.x >= 0 && o.y <= 0 && o.z <= 0;
+            assert_eq!(wanted >> s & 1 == 1, expected, "{o}");
+        }
+        assert_eq!(wanted.count_ones(), 8);
+        let all = CellGeometry::new(DVec3::ZERO, 1.0, CellSize::H);
+        assert_eq!(searched_offsets(&all, x), (1 << 27) - 1);
+        // With wide keys, a particle at a cell's middle searches both sides.
+        let wide = g.with_key(KeyWidth::Wide);
+        let middle = DVec3::new(0.5, 0.25, 0.25) * side;
+        assert_eq!(searched_offsets(&wide, middle).count_ones(), 12);
+    }
 
     #[test]
     fn offsets_cover_the_cube_once_in_zyx_order() {

@@ -134,15 +134,27 @@ impl Particles {
     }
 
     /// Appends particles at `positions`, all moving with `velocity`, with
-    /// the ids `first_id, first_id + 1, ...` (an emitter's new layer).
-    pub fn extend(&mut self, positions: &[DVec3], velocity: Vec3, first_id: u32) {
+    /// the ids `ids` (an emitter's new layer).
+    pub fn extend(&mut self, positions: &[DVec3], velocity: Vec3, ids: &[u32]) {
         let n = positions.len();
+        assert_eq!(ids.len(), n, "one id per position");
         self.position.extend_from_slice(positions);
         self.velocity.extend(std::iter::repeat_n(velocity, n));
         self.half_velocity.extend(std::iter::repeat_n(velocity, n));
         self.acceleration.extend(std::iter::repeat_n(Vec3::ZERO, n));
         self.density.extend(std::iter::repeat_n(0.0, n));
-        self.id.extend(first_id..first_id + n as u32);
+        self.id.extend_from_slice(ids);
+        self.debug_check();
+    }
+
+    /// Appends every particle of `other`, in its order.
+    pub fn append(&mut self, other: &Particles) {
+        self.position.extend_from_slice(&other.position);
+        self.velocity.extend_from_slice(&other.velocity);
+        self.half_velocity.extend_from_slice(&other.half_velocity);
+        self.acceleration.extend_from_slice(&other.acceleration);
+        self.density.extend_from_slice(&other.density);
+        self.id.extend_from_slice(&other.id);
         self.debug_check();
     }
 

@@ -9,8 +9,9 @@ use crate::error::{Error, Result};
 use crate::hash::stats::Stats;
 use crate::io::checkpoint;
 use crate::io::series::Series;
-use crate::io::vtk::{Frame, Surface, read_vtu, write_surface_vtu, write_vtu};
+use crate::io::vtk::{Frame, Surface, read_frame, write_surface_vtu, write_vtu};
 use crate::io::{OutputOptions, write_atomic};
+use crate::peers::{Alone, Peers};
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
 use crate::solids::Solid;
@@ -63,6 +64,18 @@ pub fn hash_stats_file_name(name: &str) -> String {
 /// The file name of frame `frame` of a scene called `name`.
 pub fn frame_file_name(name: &str, frame: u32) -> String {
     format!("{name}_{frame:04}.vtu")
+}
+
+/// The file name of rank `rank`'s piece of frame `frame` of a distributed
+/// run of a scene called `name`.
+pub fn piece_file_name(name: &str, frame: u32, rank: usize) -> String {
+    format!("{name}_{frame:04}_r{rank}.vtu")
+}
+
+/// The file name of the parallel file (`.pvtu`) listing the pieces of
+/// frame `frame` of a distributed run of a scene called `name`.
+pub fn parallel_frame_file_name(name: &str, frame: u32) -> String {
+    format!("{name}_{frame:04}.pvtu")
 }
 
 /// How a run is driven: its output options (recorded in checkpoints) and
@@ -162,37 +175,7 @@ pub fn resume(
     on_frame: impl FnMut(u32, &Simulation),
 ) -> Result<RunSummary> {
     let started = Instant::now();
-    let candidates = checkpoint::list_any(out)?;
-    let mut skipped = Vec::new();
-    let mut chosen = None;
-    for (_, path) in &candidates {
-        match checkpoint::read(path) {
-            Ok(c) => match scene {
-                Some(s) if !same_run(s, &c.header.scene) => skipped.push(Error::Checkpoint {
-                    path: path.clone(),
-                    message: format!(
-                        "belongs to scene `{}` from {}, not to the scene `{}` from {} given",
-                        c.header.scene.name, c.header.scene.origin, s.name, s.origin
-                    ),
-                }),
-                _ => {
-                    chosen = Some(c);
-                    break;
-                }
-            },
-            Err(e) => skipped.push(e),
-        }
-    }
-    let Some(c) = chosen else {
-        return Err(skipped
-            .into_iter()
-            .next()
-            .unwrap_or_else(|| Error::Checkpoint {
-                path: out.to_path_buf(),
-                message: "no checkpoint to resume from in this folder (`NAME_checkpoint_FFFF.bin`)"
-                    .into(),
-            }));
-    };
+    let (c, skipped) = newest_checkpoint(out, scene)?;
     let mut header = c.header;
     if let Some(frames) = frames {
         extend(&mut header.scene, frames, out)?;
@@ -247,6 +230,39 @@ pub fn resume(
     )
 }
 
+/// The newest valid checkpoint in `out` (of `scene`, when given), and the
+/// reasons the newer ones were passed over; with none valid, the error of
+/// the newest.
+pub(crate) fn newest_checkpoint(
+    out: &Path,
+    scene: Option<&Scene>,
+) -> Result<(checkpoint::Checkpoint, Vec<Error>)> {
+    let mut skipped = Vec::new();
+    for (_, path) in &checkpoint::list_any(out)? {
+        match checkpoint::read(path) {
+            Ok(c) => match scene {
+                Some(s) if !same_run(s, &c.header.scene) => skipped.push(Error::Checkpoint {
+                    path: path.clone(),
+                    message: format!(
+                        "belongs to scene `{}` from {}, not to the scene `{}` from {} given",
+                        c.header.scene.name, c.header.scene.origin, s.name, s.origin
+                    ),
+                }),
+                _ => return Ok((c, skipped)),
+            },
+            Err(e) => skipped.push(e),
+        }
+    }
+    Err(skipped
+        .into_iter()
+        .next()
+        .unwrap_or_else(|| Error::Checkpoint {
+            path: out.to_path_buf(),
+            message: "no checkpoint to resume from in this folder (`NAME_checkpoint_FFFF.bin`)"
+                .into(),
+        }))
+}
+
 /// Whether `given` is the scene a checkpoint recorded, but for its frame count (which
 /// `--frames` may extend).
 fn same_run(given: &Scene, recorded: &Scene) -> bool {
@@ -256,7 +272,7 @@ fn same_run(given: &Scene, recorded: &Scene) -> bool {
 }
 
 /// Sets the frame count of a run being resumed to `frames`, which may not be fewer than it had.
-fn extend(scene: &mut Scene, frames: u32, out: &Path) -> Result<()> {
+pub(crate) fn extend(scene: &mut Scene, frames: u32, out: &Path) -> Result<()> {
     if frames < scene.frames {
         return Err(Error::Checkpoint {
             path: out.to_path_buf(),
@@ -385,6 +401,18 @@ fn write_checkpoint(
     frame: u32,
     sim: &Simulation,
 ) -> Result<()> {
+    write_state(scene, out, settings, frame, &sim.state())
+}
+
+/// Writes `state` as the checkpoint after `frame` and removes all but the
+/// newest two.
+pub(crate) fn write_state(
+    scene: &Scene,
+    out: &Path,
+    settings: &RunSettings,
+    frame: u32,
+    state: &crate::sim::SimState,
+) -> Result<()> {
     let path = out.join(checkpoint::file_name(&scene.name, frame));
     checkpoint::write(
         &path,
@@ -392,7 +420,7 @@ fn write_checkpoint(
         settings.options,
         settings.checkpoint_every,
         frame,
-        &sim.state(),
+        state,
     )?;
     for (_, old) in checkpoint::list(out, &scene.name)?.into_iter().skip(2) {
         std::fs::remove_file(&old).map_err(|e| Error::io(&old, e))?;
@@ -403,25 +431,34 @@ fn write_checkpoint(
 /// The `.pvd` of frames `0..=frame` of a run being resumed: the entries of
 /// the existing collection up to that frame, or, when it is missing or
 /// disagrees, one entry per frame file read back.
-fn restored_series(out: &Path, scene: &Scene, frame: u32) -> Result<Series> {
+pub(crate) fn restored_series(out: &Path, scene: &Scene, frame: u32) -> Result<Series> {
     let pvd = format!("{}.pvd", scene.name);
-    let names: Vec<String> = (0..=frame)
-        .map(|f| frame_file_name(&scene.name, f))
-        .collect();
+    // Frame f is `NAME_FFFF.vtu`, or `NAME_FFFF.pvtu` when a distributed
+    // run wrote it.
+    let of_frame = |f: u32, file: &str| {
+        file == frame_file_name(&scene.name, f) || file == parallel_frame_file_name(&scene.name, f)
+    };
     if let Ok(existing) = Series::read(&out.join(&pvd)) {
         let kept: Vec<(f64, String)> = existing
             .entries()
             .iter()
-            .filter(|(_, file)| names.contains(file))
+            .filter(|(_, file)| (0..=frame).any(|f| of_frame(f, file)))
             .cloned()
             .collect();
-        if kept.iter().map(|(_, f)| f).eq(names.iter()) {
+        if kept.len() == frame as usize + 1
+            && kept.iter().zip(0..).all(|((_, file), f)| of_frame(f, file))
+        {
             return Ok(Series::with_entries(out, &pvd, kept));
         }
     }
     let mut entries = Vec::new();
-    for name in names {
-        let frame = read_vtu(&out.join(&name))?;
+    for f in 0..=frame {
+        let parallel = parallel_frame_file_name(&scene.name, f);
+        let name = match out.join(&parallel).exists() {
+            true => parallel,
+            false => frame_file_name(&scene.name, f),
+        };
+        let frame = read_frame(&out.join(&name))?;
         entries.push((frame.time, name));
     }
     Ok(Series::with_entries(out, &pvd, entries))
@@ -476,7 +513,7 @@ fn write_surfaces(scene: &Scene, path: &Path, t: f64, keep: impl Fn(&Solid) -> b
 /// beside every frame, so ParaView shows fluid and solids together. It is
 /// written once per run (again on resume, with the same bytes); nothing is
 /// written without static solids.
-fn write_solids(scene: &Scene, out: &Path, series: &mut Series) -> Result<()> {
+pub(crate) fn write_solids(scene: &Scene, out: &Path, series: &mut Series) -> Result<()> {
     if !scene.solids.iter().any(|s| s.motion.is_static()) {
         return Ok(());
     }
@@ -489,7 +526,12 @@ fn write_solids(scene: &Scene, out: &Path, series: &mut Series) -> Result<()> {
 /// Writes the scene's moving solids where they are at frame `frame` (time
 /// `t`) and returns the file to list beside that frame (none without
 /// moving solids).
-fn write_moving_solids(scene: &Scene, out: &Path, frame: u32, t: f64) -> Result<Vec<String>> {
+pub(crate) fn write_moving_solids(
+    scene: &Scene,
+    out: &Path,
+    frame: u32,
+    t: f64,
+) -> Result<Vec<String>> {
     if scene.solids.iter().all(|s| s.motion.is_static()) {
         return Ok(Vec::new());
     }
@@ -519,6 +561,13 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
             .strip_prefix("_solids_")
             .is_some_and(|r| digits(r, ".vtu"))
         || rest.strip_prefix('_').is_some_and(|r| digits(r, ".vtu"))
+        || rest.strip_prefix('_').is_some_and(|r| digits(r, ".pvtu"))
+        || rest
+            .strip_prefix('_')
+            .and_then(|r| r.split_once("_r"))
+            .is_some_and(|(f, r)| {
+                !f.is_empty() && f.bytes().all(|b| b.is_ascii_digit()) && digits(r, ".vtu")
+            })
         || rest
             .strip_prefix("_surface_")
             .is_some_and(|r| digits(r, ".vtu"))
@@ -533,7 +582,7 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
 /// temporaries), so that no stale frame outlives the new run and a later
 /// `--resume` cannot pick up a stale checkpoint. With `force`, files of
 /// other names stay.
-fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
+pub(crate) fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
     let mut foreign = Vec::new();
     let mut ours = Vec::new();
     for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
@@ -560,7 +609,7 @@ fn prepare_folder(out: &Path, name: &str, force: bool) -> Result<()> {
 
 /// Removes the temporary files (`.NAME.tmp`) that an interrupted write
 /// left; they never replaced a complete file.
-fn remove_temporaries(out: &Path) -> Result<()> {
+pub(crate) fn remove_temporaries(out: &Path) -> Result<()> {
     for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
         let entry = entry.map_err(|e| Error::io(out, e))?;
         let file = entry.file_name().to_string_lossy().into_owned();
@@ -576,30 +625,47 @@ fn remove_temporaries(out: &Path) -> Result<()> {
 /// a velocity non-finite (a cheap check each step), so a blow-up is
 /// reported at once rather than at the frame.
 pub fn advance_to_frame(sim: &mut Simulation, scene: &Scene, frame: u32) -> u64 {
+    advance_to_frame_with(sim, scene, frame, &mut Alone)
+}
+
+/// [`advance_to_frame`] for a simulation of which `peers` hold the other
+/// parts: the particle-steps are this part's; the early stop is everyone's.
+pub fn advance_to_frame_with(
+    sim: &mut Simulation,
+    scene: &Scene,
+    frame: u32,
+    peers: &mut impl Peers,
+) -> u64 {
     let mut particle_steps = 0;
-    match scene.cadence {
-        Cadence::Steps(_) => {
-            let target = scene.frame_step(frame).expect("a steps cadence");
-            while sim.steps() < target {
-                particle_steps += sim.particles().len() as u64;
-                sim.step();
-                if !sim.max_speed().is_finite() {
-                    break;
-                }
-            }
-        }
-        Cadence::Interval(interval) => {
-            let target = frame as f64 * interval;
-            while sim.time() < target {
-                particle_steps += sim.particles().len() as u64;
-                sim.step_until(target);
-                if !sim.max_speed().is_finite() {
-                    break;
-                }
-            }
+    // The frame's step count, or its time (which a step may not pass).
+    let (steps, limit) = match scene.cadence {
+        Cadence::Steps(_) => (
+            scene.frame_step(frame).expect("a steps cadence"),
+            f64::INFINITY,
+        ),
+        Cadence::Interval(interval) => (u64::MAX, frame as f64 * interval),
+    };
+    while sim.steps() < steps && sim.time() < limit {
+        particle_steps += sim.particles().len() as u64;
+        sim.step_with(limit, peers);
+        if peers.any(!sim.max_speed().is_finite()) {
+            break;
         }
     }
     particle_steps
+}
+
+/// The field data every frame of `sim` carries: its step, its counts, the
+/// particle mass and the lengths a surface reconstruction needs.
+pub(crate) fn frame_fields(sim: &Simulation, scene: &Scene) -> Vec<(&'static str, f64)> {
+    vec![
+        ("step", sim.steps() as f64),
+        ("removed_particles", sim.removed() as f64),
+        ("emitted_particles", sim.emitted() as f64),
+        ("particle_mass", sim.mass() as f64),
+        (surface::folder::SUPPORT_RADIUS_FIELD, scene.support_radius),
+        (surface::folder::SPACING_FIELD, scene.spacing),
+    ]
 }
 
 /// Writes the current state as frame `frame` and lists it in `series`;
@@ -617,14 +683,7 @@ fn write_frame(
     let p = sim.particles();
     let pressures = sim.pressures();
     let file = frame_file_name(name, frame);
-    let mut fields = vec![
-        ("step", sim.steps() as f64),
-        ("removed_particles", sim.removed() as f64),
-        ("emitted_particles", sim.emitted() as f64),
-        ("particle_mass", sim.mass() as f64),
-        (surface::folder::SUPPORT_RADIUS_FIELD, scene.support_radius),
-        (surface::folder::SPACING_FIELD, scene.spacing),
-    ];
+    let mut fields = frame_fields(sim, scene);
     if let Some(s) = stats {
         let lookups = s.lookups.clone().unwrap_or_default();
         fields.extend([
@@ -668,6 +727,21 @@ mod tests {
             assert!(written_by_sparsph(file, "run"), "{file}");
         }
         for file in ["run_surface_.vtu", "run_surface_x.vtu", "other_surface.pvd"] {
+            assert!(!written_by_sparsph(file, "run"), "{file}");
+        }
+    }
+
+    #[test]
+    fn a_distributed_runs_pieces_and_parallel_files_count_as_files_sparsph_writes() {
+        for file in ["run_0003_r0.vtu", "run_0003_r17.vtu", "run_0003.pvtu"] {
+            assert!(written_by_sparsph(file, "run"), "{file}");
+        }
+        for file in [
+            "run_0003_r.vtu",
+            "run__r1.vtu",
+            "run_0003_rx.vtu",
+            "run_x.pvtu",
+        ] {
             assert!(!written_by_sparsph(file, "run"), "{file}");
         }
     }

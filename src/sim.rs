@@ -15,6 +15,7 @@ use crate::integrate::Walls;
 use crate::kernel::{CourseKernel, WendlandKernel};
 use crate::neighbors::{self, NeighborLists};
 use crate::particles::Particles;
+use crate::peers::{Alone, Peers};
 use crate::scene::{Model, Plane, Scene, Tension, TimeStep, gravity_ramp_factor};
 use crate::solids::boundary::{Boundary, BoundaryForce, BoundaryKernel, MirrorPlane};
 use crate::sources::{Emitter, Sink};
@@ -382,17 +383,22 @@ impl Simulation {
     pub fn state(&self) -> SimState {
         SimState {
             particles: self.particles.clone(),
-            clock: Clock {
-                mass: self.physics.mass(),
-                time: self.time,
-                base_time: self.base_time,
-                base_steps: self.base_steps,
-                steps: self.steps,
-                last_dt: self.last_dt,
-                removed: self.removed,
-                emitted: self.emitted,
-                next_id: self.next_id,
-            },
+            clock: self.clock(),
+        }
+    }
+
+    /// The scalars of the state: the mass and the clock.
+    pub fn clock(&self) -> Clock {
+        Clock {
+            mass: self.physics.mass(),
+            time: self.time,
+            base_time: self.base_time,
+            base_steps: self.base_steps,
+            steps: self.steps,
+            last_dt: self.last_dt,
+            removed: self.removed,
+            emitted: self.emitted,
+            next_id: self.next_id,
         }
     }
 
@@ -565,11 +571,19 @@ impl Simulation {
     /// Like [`Simulation::step`], but shortens the step so that it does not
     /// pass time `limit` (s); a step that reaches it ends exactly on it.
     pub fn step_until(&mut self, limit: f64) {
+        self.step_with(limit, &mut Alone);
+    }
+
+    /// Like [`Simulation::step_until`], for a simulation of which `peers`
+    /// hold the other parts: the step asks them where it must agree or
+    /// trade particles ([`Peers`]).
+    pub fn step_with(&mut self, limit: f64, peers: &mut impl Peers) {
         if !self.density_current {
             let clock = std::time::Instant::now();
-            let expired = self
+            let local = self
                 .skin
                 .expired(&self.particles.position, self.lists_stale);
+            let expired = peers.any(local);
             // Deciding whether to search is part of the neighbour stage.
             self.times.neighbors += clock.elapsed().as_secs_f64();
             if expired {
@@ -580,23 +594,24 @@ impl Simulation {
                     // 24 bytes per particle go back until a frame takes the skin up again.
                     self.skin.searched_at = Vec::new();
                 }
-                self.search();
+                self.search(peers);
             } else if let Some(boundary) = self.boundary.as_mut().filter(|b| b.moves()) {
                 // Moving solids: their samples move every step, so their
                 // lists are searched every step (the fluid's are kept).
                 boundary.move_to(self.time);
                 boundary.search(&self.particles.position);
             }
-            self.compute_density();
+            self.compute_density(peers);
         }
         self.skin.served += 1;
         let mut clock = std::time::Instant::now();
         self.compute_forces();
         self.drive_inflow();
+        peers.share_acceleration(&mut self.particles.acceleration);
         lap(&mut clock, &mut self.times.forces);
-        let escaped = self.integrate(limit) + self.mark_sunk();
-        self.remove_escaped(escaped);
-        self.emit();
+        let escaped = self.integrate(limit, peers) + self.mark_sunk();
+        self.remove_escaped(escaped, peers);
+        self.emit(peers);
         lap(&mut clock, &mut self.times.integrate);
     }
 
@@ -613,14 +628,24 @@ impl Simulation {
 
     /// The step the scene's rule allows in the current state (s).
     pub fn stable_time_step(&self) -> f64 {
+        self.stable_time_step_with(&mut Alone)
+    }
+
+    /// [`Simulation::stable_time_step`] over the particles of all `peers`.
+    fn stable_time_step_with(&self, peers: &mut impl Peers) -> f64 {
         match self.time_step {
             TimeStep::Fixed(dt) => dt,
             TimeStep::Auto { cfl } => {
                 let h = self.smoothing_length;
                 // The inflow's speed counts before its first layer is in.
                 let inflow = self.emitters.iter().map(|e| e.speed).fold(0.0, f64::max);
-                let v_max = (max_norm(&self.particles.velocity) as f64).max(inflow);
-                let a_max = max_norm(&self.particles.acceleration) as f64;
+                let p = &self.particles;
+                let local = [
+                    max_norm(&p.velocity) as f64,
+                    max_norm(&p.acceleration) as f64,
+                ];
+                let [v_max, a_max] = peers.max(local);
+                let v_max = v_max.max(inflow);
                 let courant = cfl * h / (self.sound_speed + v_max);
                 let force = if a_max > 0.0 {
                     cfl * (h / a_max).sqrt()
@@ -643,6 +668,12 @@ impl Simulation {
     /// frame's checkpoint (which searches at restore) then takes exactly
     /// the steps of the run that wrote it.
     pub fn refresh_density(&mut self) {
+        self.refresh_density_with(&mut Alone);
+    }
+
+    /// [`Simulation::refresh_density`] for a simulation of which `peers`
+    /// hold the other parts (see [`Simulation::step_with`]).
+    pub fn refresh_density_with(&mut self, peers: &mut impl Peers) {
         if self.density_current {
             return;
         }
@@ -651,15 +682,17 @@ impl Simulation {
             self.skin.active = true;
             self.hash.set_geometry(self.skin.with);
         }
-        self.search();
-        self.compute_density();
+        self.search(peers);
+        self.compute_density(peers);
     }
 
     /// Stages 1-3: sort, table, neighbour lists (counting the lookups when
     /// asked; the choice is made once per pass, not per lookup).
-    fn search(&mut self) {
+    fn search(&mut self, peers: &mut impl Peers) {
         let mut clock = std::time::Instant::now();
+        peers.gather(&mut self.particles, self.hash.geometry());
         self.hash.sort(&mut self.particles);
+        peers.index(&self.particles);
         lap(&mut clock, &mut self.times.sort);
         self.hash.build();
         lap(&mut clock, &mut self.times.table);
@@ -705,7 +738,7 @@ impl Simulation {
         Stats::scan(&self.hash, self.lookups.clone())
     }
 
-    fn compute_density(&mut self) {
+    fn compute_density(&mut self, peers: &mut impl Peers) {
         let clock = std::time::Instant::now();
         let p = &mut self.particles;
         match &self.physics {
@@ -729,6 +762,7 @@ impl Simulation {
             let kernel = self.physics.boundary_kernel();
             boundary.add_density(&p.position, kernel, &mut p.density);
         }
+        peers.share_density(&mut p.density);
         self.density_current = true;
         self.times.density += clock.elapsed().as_secs_f64();
     }
@@ -771,8 +805,8 @@ impl Simulation {
 
     /// Stage 6: the leapfrog and the walls; returns how many particles
     /// crossed an open side (marked in `self.escaped`).
-    fn integrate(&mut self, limit: f64) -> usize {
-        let mut dt = self.stable_time_step();
+    fn integrate(&mut self, limit: f64, peers: &mut impl Peers) -> usize {
+        let mut dt = self.stable_time_step_with(peers);
         // Within a part in 10^9 of the limit, end on it: a frame interval
         // that is a multiple of `dt` must not leave a sliver of a step.
         let reaches = self.time + dt * (1.0 + 1e-9) >= limit;
@@ -829,14 +863,20 @@ impl Simulation {
     }
 
     /// Stage 7: removes the `escaped` particles marked by [`Simulation::integrate`]
-    /// and [`Simulation::mark_sunk`].
-    fn remove_escaped(&mut self, escaped: usize) {
+    /// and [`Simulation::mark_sunk`] and counts those of all `peers`.
+    fn remove_escaped(&mut self, escaped: usize, peers: &mut impl Peers) {
+        let owned = match escaped {
+            0 => 0,
+            _ => peers.owned_marked(&self.escaped, &self.particles.id),
+        };
         if escaped > 0 {
             let keep: Vec<bool> = self.escaped.iter().map(|&e| !e).collect();
             self.particles.retain(&keep);
-            self.removed += escaped as u64;
-            self.lists_stale = true;
         }
+        // A copy leaves with its owner, so any removal anywhere removed an owned particle.
+        let removed = peers.sum(owned);
+        self.removed += removed;
+        self.lists_stale |= removed > 0;
     }
 
     /// Stage 5, for emitters: the particles in an inflow's channel (one
@@ -865,8 +905,9 @@ impl Simulation {
 
     /// Stage 8: lets in the layers whose crossing time each emitter has
     /// passed since the last step, each advected from the opening by the
-    /// inflow speed for the time since its crossing, with fresh ids.
-    fn emit(&mut self) {
+    /// inflow speed for the time since its crossing, with fresh ids (of
+    /// which this process keeps the particles it owns among `peers`).
+    fn emit(&mut self, peers: &mut impl Peers) {
         for (e, done) in self.emitters.iter().zip(&mut self.layers) {
             let due = e.layers_by(self.time, self.spacing);
             if *done >= due {
@@ -876,10 +917,17 @@ impl Simulation {
             let velocity = (e.normal * e.speed).as_vec3();
             for k in *done..due {
                 let travel = e.speed * (self.time - e.crossing(k, self.spacing));
-                let points: Vec<DVec3> = layer.iter().map(|&p| p + e.normal * travel).collect();
-                self.particles.extend(&points, velocity, self.next_id);
-                self.next_id += points.len() as u32;
-                self.emitted += points.len() as u64;
+                let (mut points, mut ids) = (Vec::new(), Vec::new());
+                for (&p, id) in layer.iter().zip(self.next_id..) {
+                    let x = p + e.normal * travel;
+                    if peers.owns(x) {
+                        points.push(x);
+                        ids.push(id);
+                    }
+                }
+                self.particles.extend(&points, velocity, &ids);
+                self.next_id += layer.len() as u32;
+                self.emitted += layer.len() as u64;
             }
             *done = due;
             self.lists_stale = true;

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Consumes .vtu files and produces, on standard output, one JSON line per file with what
+"""Consumes .vtu (and .pvtu) files and produces, on standard output, one JSON line per file with what
 VTK's own XML reader and meshio read from it: the point count, and for each point array its
 components and the sum of its values (float64), and each FieldData scalar.
 
@@ -21,7 +21,10 @@ except ImportError as e:
 
 
 def with_vtk(path):
-    reader = vtk.vtkXMLUnstructuredGridReader()
+    if path.endswith(".pvtu"):
+        reader = vtk.vtkXMLPUnstructuredGridReader()
+    else:
+        reader = vtk.vtkXMLUnstructuredGridReader()
     reader.SetFileName(path)
     reader.Update()
     if reader.GetErrorCode() != 0 or reader.GetOutput() is None:

@@ -63,7 +63,7 @@ pub fn bench(c: &mut Criterion) {
                     b.iter_batched(
                         || keys.clone(),
                         |mut k| {
-                            sorter.sort(&mut k, &mut order);
+                            sorter.sort(&mut k, &moved.id, &mut order);
                             k
                         },
                         BatchSize::PerIteration,

@@ -1,10 +1,20 @@
-//! Consumes a simulation's occupied cells and produces what a run over
-//! several processes needs to plan: the ranks' contiguous ranges of the
-//! cells along a space-filling curve, with their loads and halos
-//! ([`partition`]). `sparsph partition` prints
-//! these figures for a scene without running it.
+//! Consumes a simulation's occupied cells and produces runs over several
+//! processes: the plan of the ranks' contiguous ranges of the cells along a
+//! space-filling curve, with their loads and halos ([`partition`]; `sparsph
+//! partition` prints it without running), and the run itself: each rank's
+//! territory ([`territory`]), its part of the particles with the halo
+//! copies ([`halo`]), the bytes they travel as ([`wire`]), the exchange
+//! between ranks ([`comm`], over MPI in `mpi` with the `mpi` feature) and
+//! the frames written as pieces ([`run`]).
 
+pub mod comm;
+pub mod halo;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod partition;
+pub mod run;
+pub mod territory;
+pub mod wire;
 
 pub use partition::{CellLoad, CellLoads, Curve, CurveOrder, Partition, PartitionReport, RankLoad};
 

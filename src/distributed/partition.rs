@@ -245,7 +245,7 @@ fn cell_index(cells: &[CellLoad]) -> HashMap<I64Vec3, u32, ahash::RandomState> {
 /// For each position `k` of the curve `order` (of `cells`), whether a cut
 /// before it is clean: no cell before it has a stencil neighbour at or
 /// after it, so the two sides exchange nothing (between two droplets).
-fn clean_cuts(cells: &[CellLoad], order: &[u32]) -> Vec<bool> {
+pub(super) fn clean_cuts(cells: &[CellLoad], order: &[u32]) -> Vec<bool> {
     let index = cell_index(cells);
     let mut position = vec![0u32; cells.len()];
     for (k, &c) in order.iter().enumerate() {
@@ -283,7 +283,7 @@ pub const CUT_SLACK: f64 = 0.02;
 /// `k` of the curve is clean ([`clean_cuts`]): each inner cut at the gap nearest
 /// its share within [`CUT_SLACK`] of it, else where the running cost is
 /// nearest the share; never before the previous cut.
-fn cuts(prefix: &[u64], gap: &[bool], ranks: usize) -> Vec<usize> {
+pub(super) fn cuts(prefix: &[u64], gap: &[bool], ranks: usize) -> Vec<usize> {
     let cells = prefix.len() - 1;
     let n = ranks as u128;
     let total = prefix[cells] as u128;

@@ -285,7 +285,7 @@ impl<K: CellKey> CellHash<K> {
     /// key changed are sorted and merged into the rest
     /// ([`KeySorter::sort_moved`]), unless more than a quarter changed or
     /// the rest is out of order (then the full radix sort runs). Both give
-    /// the same stable order.
+    /// the same order: by key, and in a cell by id ([`KeySorter::sort`]).
     pub fn sort(&mut self, particles: &mut Particles) -> bool {
         let geometry = self.geometry;
         let n = particles.len();
@@ -328,12 +328,15 @@ impl<K: CellKey> CellHash<K> {
             for (_, part) in &parts {
                 moved.extend_from_slice(part);
             }
-            changed = self
-                .sorter
-                .sort_moved(&mut self.keys, &moved, &mut self.order);
+            changed =
+                self.sorter
+                    .sort_moved(&mut self.keys, &particles.id, &moved, &mut self.order);
             self.moved = moved;
         }
-        let changed = changed.unwrap_or_else(|| self.sorter.sort(&mut self.keys, &mut self.order));
+        let changed = changed.unwrap_or_else(|| {
+            self.sorter
+                .sort(&mut self.keys, &particles.id, &mut self.order)
+        });
         if changed {
             particles.permute(&self.order, &mut self.scratch);
         }

@@ -13,7 +13,7 @@ use glam::{DVec3, Vec3};
 use crate::error::{Error, Result};
 use crate::io::checkpoint;
 use crate::io::series::Series;
-use crate::io::vtk::{FluidSurface, read_vtu, write_fluid_surface_vtu};
+use crate::io::vtk::{FluidSurface, read_frame, write_fluid_surface_vtu};
 use crate::scene::Output;
 use crate::surface::{Geometry, Settings, reconstruct};
 
@@ -334,7 +334,7 @@ impl RunFolder {
         fallback: &mut Option<Geometry>,
     ) -> Result<(FrameSurface, f64)> {
         let frame_path = self.dir.join(&frame.file);
-        let data = read_vtu(&frame_path)?;
+        let data = read_frame(&frame_path)?;
         let geometry = match request.geometry {
             Some(g) => g,
             None => match geometry_from_fields(&frame_path, &data.field_data)? {
@@ -432,11 +432,12 @@ fn the_run_in(dir: &Path) -> Result<PathBuf> {
     }
 }
 
-/// The frame number `FFFF` of `file` when it is `NAME{infix}FFFF.vtu`.
+/// The frame number `FFFF` of `file` when it is `NAME{infix}FFFF.vtu` (or
+/// `.pvtu`, a distributed run's frame).
 fn frame_number(name: &str, infix: &str, file: &str) -> Option<u32> {
-    file.strip_prefix(name)?
-        .strip_prefix(infix)?
-        .strip_suffix(".vtu")
+    let rest = file.strip_prefix(name)?.strip_prefix(infix)?;
+    rest.strip_suffix(".vtu")
+        .or_else(|| rest.strip_suffix(".pvtu"))
         .filter(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))?
         .parse()
         .ok()

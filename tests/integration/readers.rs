@@ -305,3 +305,45 @@ fn vtk_and_meshio_read_frames_of_every_compression_as_written() {
         }
     }
 }
+
+#[test]
+fn vtk_reads_a_distributed_runs_parallel_frame_as_its_pieces_together() {
+    use sparsph::distributed::comm::Threads;
+    use sparsph::distributed::run::{RankedSettings, run_ranked};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::built_in("dam_break", &["frames=2".into()]).unwrap();
+    let ranks: Vec<_> = Threads::group(3)
+        .into_iter()
+        .map(|comm| {
+            let (scene, out) = (scene.clone(), dir.path().to_path_buf());
+            std::thread::spawn(move || {
+                let settings = RankedSettings {
+                    curve: sparsph::distributed::Curve::Hilbert,
+                    force: false,
+                    checkpoint_every: 0,
+                };
+                run_ranked(&scene, &out, comm, settings).unwrap()
+            })
+        })
+        .collect();
+    for rank in ranks {
+        rank.join().unwrap();
+    }
+    let file = dir
+        .path()
+        .join(sparsph::run::parallel_frame_file_name("dam_break", 1));
+    let frame = sparsph::io::vtk::read_pvtu(&file).unwrap();
+    assert_eq!(frame.positions.len(), 3380);
+    let Some(lines) = python_readers(std::slice::from_ref(&file)) else {
+        return;
+    };
+    let vtk = &lines[0]["vtk"];
+    assert_eq!(vtk["points"], 3380);
+    for (name, want) in sums(&frame) {
+        let got = vtk["arrays"][name]["sum"].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{name}: {got} vs {want}"
+        );
+    }
+}

@@ -20,7 +20,10 @@
 
 mod decode;
 mod encode;
+mod parallel;
 mod xml;
+
+pub use parallel::{pvtu_pieces, read_frame, read_pvtu, write_pvtu};
 
 use std::path::Path;
 
