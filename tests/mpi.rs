@@ -13,7 +13,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use sparsph::io::vtk::{FrameData, read_frame};
+use sparsph::io::vtk::read_frame;
+
+#[path = "common/frames.rs"]
+mod frames;
+use frames::by_id;
 
 fn sparsph() -> &'static str {
     env!("CARGO_BIN_EXE_sparsph")
@@ -46,22 +50,6 @@ fn shipped(name: &str) -> String {
         .join(format!("scenes/{name}.toml"))
         .display()
         .to_string()
-}
-
-/// The frame's particles sorted by id, as bits.
-fn by_id(frame: &FrameData) -> Vec<(u32, [u64; 3], [u32; 3], u32)> {
-    let mut rows: Vec<_> = (0..frame.ids.len())
-        .map(|i| {
-            (
-                frame.ids[i],
-                frame.positions[i].to_array().map(f64::to_bits),
-                frame.velocities[i].to_array().map(f32::to_bits),
-                frame.densities[i].to_bits(),
-            )
-        })
-        .collect();
-    rows.sort_unstable_by_key(|r| r.0);
-    rows
 }
 
 /// Runs the scene `scene` (with `args`) as one process and on each of
@@ -251,5 +239,68 @@ fn a_killed_rank_stops_the_job_and_the_run_resumes_on_another_rank_count() {
             by_id(&b),
             "frame {frame} after resuming on 3 ranks"
         );
+    }
+}
+
+#[test]
+fn a_rank_that_hangs_stops_the_job_when_the_others_have_waited_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("hung").display().to_string();
+    let args = [
+        "run",
+        "--frames",
+        "400",
+        "--set",
+        "h=0.02",
+        "--out",
+        &out,
+        "--threads",
+        "1",
+    ];
+    let mut job = mpirun(2, &args)
+        .env("SPARSPH_EXCHANGE_TIMEOUT", "3")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !Path::new(&out).join("dam_break_0001.pvtu").exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "the job never wrote frame 1"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let ranks = Command::new("pgrep").args(["-f", &out]).output().unwrap();
+    let pids: Vec<String> = String::from_utf8_lossy(&ranks.stdout)
+        .lines()
+        .map(str::to_string)
+        .filter(|p| *p != job.id().to_string())
+        .collect();
+    // A rank that stops answering (SIGSTOP), as a rank stuck in a loop would.
+    Command::new("kill")
+        .args(["-STOP", pids.last().unwrap()])
+        .status()
+        .unwrap();
+    let stopped = Instant::now();
+    let status = loop {
+        if let Some(status) = job.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            stopped.elapsed() < Duration::from_secs(60),
+            "the job hangs with a stopped rank"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(!status.success());
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut job.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert!(
+        stderr.contains("did not reach an exchange within 3.0 s"),
+        "{stderr}"
+    );
+    // mpirun has killed the stopped rank too.
+    for pid in pids {
+        Command::new("kill").args(["-9", &pid]).status().unwrap();
     }
 }

@@ -9,8 +9,22 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 /// How long a rank waits for the others at one exchange before it gives
-/// up: a rank that died or hangs stops the run with an error, not a hang.
+/// up, unless [`WAIT_LIMIT_VARIABLE`] says otherwise: a rank that died or
+/// hangs stops the run with an error, not a hang.
 pub const WAIT_LIMIT: Duration = Duration::from_secs(300);
+
+/// The environment variable that sets the wait limit, in seconds.
+pub const WAIT_LIMIT_VARIABLE: &str = "SPARSPH_EXCHANGE_TIMEOUT";
+
+/// The wait limit: [`WAIT_LIMIT_VARIABLE`] when it holds a positive number
+/// of seconds, else [`WAIT_LIMIT`].
+pub fn wait_limit() -> Duration {
+    std::env::var(WAIT_LIMIT_VARIABLE)
+        .ok()
+        .and_then(|s| s.trim().parse::<f64>().ok())
+        .filter(|&s| s > 0.0 && s.is_finite())
+        .map_or(WAIT_LIMIT, Duration::from_secs_f64)
+}
 
 /// The ranks of one distributed run, as one of them sees them. Every rank
 /// makes the same calls in the same order.
@@ -102,7 +116,7 @@ impl Threads {
     }
 
     /// Waits on the mailbox until `done` holds of it; panics after
-    /// [`WAIT_LIMIT`] (another rank died).
+    /// [`wait_limit`] (another rank died).
     fn wait_until<'a>(
         &self,
         mut mailbox: std::sync::MutexGuard<'a, Mailbox>,
@@ -112,14 +126,14 @@ impl Threads {
             let (guard, timeout) = self
                 .shared
                 .changed
-                .wait_timeout(mailbox, WAIT_LIMIT)
+                .wait_timeout(mailbox, wait_limit())
                 .expect("a rank panicked holding the mailbox");
             mailbox = guard;
             assert!(
                 !timeout.timed_out() || done(&mailbox),
                 "rank {}: the other ranks did not reach the exchange within {:?}",
                 self.rank,
-                WAIT_LIMIT
+                wait_limit()
             );
         }
         mailbox

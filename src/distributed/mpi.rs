@@ -5,7 +5,7 @@
 //! level; the ranks' threads are rayon's). Built with the `mpi` feature.
 //!
 //! An MPI collective cannot be given a time limit, so a watchdog thread
-//! bounds every wait: a rank that has waited [`WAIT_LIMIT`] in one
+//! bounds every wait: a rank that has waited [`wait_limit`] in one
 //! exchange prints which and exits with code 3, and `mpirun` then stops
 //! the whole job, as it does when a rank dies.
 
@@ -18,7 +18,7 @@ use mpi::environment::Universe;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 
-use super::comm::{Comm, WAIT_LIMIT};
+use super::comm::{Comm, wait_limit};
 
 /// The MPI world as a [`Comm`].
 pub struct Mpi {
@@ -62,16 +62,17 @@ impl Mpi {
             self.epoch,
             self.world.rank(),
         );
+        let limit = wait_limit();
         std::thread::spawn(move || {
             loop {
-                std::thread::sleep(Duration::from_millis(500));
+                std::thread::sleep(Duration::from_millis(100));
                 let began = since.load(Ordering::Relaxed);
                 let now = epoch.elapsed().as_millis() as u64;
-                if began != u64::MAX && now.saturating_sub(began) > WAIT_LIMIT.as_millis() as u64 {
+                if began != u64::MAX && now.saturating_sub(began) > limit.as_millis() as u64 {
                     eprintln!(
                         "sparsph: rank {rank}: the other ranks did not reach an exchange within \
-                         {} s (a rank died or hangs); stopping the job",
-                        WAIT_LIMIT.as_secs()
+                         {:.1} s (a rank died or hangs); stopping the job",
+                        limit.as_secs_f64()
                     );
                     std::process::exit(3);
                 }

@@ -16,55 +16,22 @@ pub trait Wire: Copy {
     fn get(bytes: &[u8]) -> Self;
 }
 
-impl Wire for f32 {
-    const BYTES: usize = 4;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    fn get(bytes: &[u8]) -> Self {
-        f32::from_le_bytes(bytes[..4].try_into().expect("4 bytes"))
-    }
+/// [`Wire`] for a number, as its `to_le_bytes`.
+macro_rules! wire_number {
+    ($($t:ty),*) => {$(
+        impl Wire for $t {
+            const BYTES: usize = size_of::<$t>();
+            fn put(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+            fn get(bytes: &[u8]) -> Self {
+                <$t>::from_le_bytes(bytes[..Self::BYTES].try_into().expect("a whole value"))
+            }
+        }
+    )*};
 }
 
-impl Wire for u32 {
-    const BYTES: usize = 4;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    fn get(bytes: &[u8]) -> Self {
-        u32::from_le_bytes(bytes[..4].try_into().expect("4 bytes"))
-    }
-}
-
-impl Wire for f64 {
-    const BYTES: usize = 8;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    fn get(bytes: &[u8]) -> Self {
-        f64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"))
-    }
-}
-
-impl Wire for u64 {
-    const BYTES: usize = 8;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    fn get(bytes: &[u8]) -> Self {
-        u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"))
-    }
-}
-
-impl Wire for i64 {
-    const BYTES: usize = 8;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    fn get(bytes: &[u8]) -> Self {
-        i64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"))
-    }
-}
+wire_number!(f32, u32, f64, u64, i64);
 
 impl Wire for Vec3 {
     const BYTES: usize = 12;

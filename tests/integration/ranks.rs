@@ -11,8 +11,12 @@ use sparsph::Scene;
 use sparsph::distributed::Curve;
 use sparsph::distributed::comm::{Comm, Threads};
 use sparsph::distributed::run::{RankedSettings, RankedSummary, resume_ranked, run_ranked};
-use sparsph::io::vtk::{FrameData, read_frame};
+use sparsph::io::vtk::read_frame;
 use sparsph::run::{RunSettings, frame_file_name, parallel_frame_file_name, run};
+
+#[path = "../common/frames.rs"]
+mod frames;
+use frames::by_id;
 
 /// Runs `scene` over `ranks` in-process ranks into `out`.
 fn run_on_threads(scene: &Scene, out: &Path, ranks: usize, curve: Curve) -> Vec<RankedSummary> {
@@ -26,23 +30,6 @@ fn run_on_threads(scene: &Scene, out: &Path, ranks: usize, curve: Curve) -> Vec<
         let r = comm.rank();
         run_ranked(&scene, &out, comm, settings).unwrap_or_else(|e| panic!("rank {r}: {e}"))
     })
-}
-
-/// The frame's particles sorted by id: (id, position, velocity, density)
-/// as bits.
-fn by_id(frame: &FrameData) -> Vec<(u32, [u64; 3], [u32; 3], u32)> {
-    let mut rows: Vec<_> = (0..frame.ids.len())
-        .map(|i| {
-            (
-                frame.ids[i],
-                frame.positions[i].to_array().map(f64::to_bits),
-                frame.velocities[i].to_array().map(f32::to_bits),
-                frame.densities[i].to_bits(),
-            )
-        })
-        .collect();
-    rows.sort_unstable_by_key(|r| r.0);
-    rows
 }
 
 /// Runs `scene` in one process and over each of `ranks`, and checks that

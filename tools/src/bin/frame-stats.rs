@@ -1,4 +1,4 @@
-//! Consumes a `.pvd` series (or `.vtu` frames) written by `sparsph run` and
+//! Consumes a `.pvd` series (or `.vtu` or `.pvtu` frames) written by `sparsph run` and
 //! produces one line of aggregates per frame: particle count, mean, min and
 //! max density, centre of mass, largest speed and the front (largest x), the
 //! figures of the course code's fingerprint table.
@@ -10,7 +10,7 @@ use anyhow::Context;
 use clap::Parser;
 use glam::DVec3;
 use sparsph::io::series::Series;
-use sparsph::io::vtk::read_vtu;
+use sparsph::io::vtk::read_frame;
 
 /// Print per-frame aggregates of sparsph output.
 #[derive(Parser)]
@@ -19,7 +19,7 @@ use sparsph::io::vtk::read_vtu;
     after_help = "Example:\n  frame-stats out/dam_break/dam_break.pvd --every 10"
 )]
 struct Args {
-    /// A `.pvd` collection or `.vtu` frames.
+    /// A `.pvd` collection or `.vtu` (or a distributed run's `.pvtu`) frames.
     files: Vec<PathBuf>,
     /// With a `.pvd`: print every N-th frame only.
     #[arg(long, default_value_t = 1)]
@@ -68,7 +68,7 @@ fn print_stats(args: &Args) -> anyhow::Result<()> {
         "file,t,particles,mean_rho,min_rho,max_rho,com_x,com_y,com_z,max_speed,max_x"
     )?;
     for path in frames(args)? {
-        let f = read_vtu(&path).with_context(|| format!("reading {}", path.display()))?;
+        let f = read_frame(&path).with_context(|| format!("reading {}", path.display()))?;
         let n = f.positions.len().max(1) as f64;
         let rho = f.densities.iter().map(|&r| r as f64);
         let mean = rho.clone().sum::<f64>() / n;

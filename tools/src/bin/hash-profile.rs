@@ -24,7 +24,7 @@ use sparsph::hash::profile::{
 };
 use sparsph::hash::table::{HashFunction, Probing, TableConfig};
 use sparsph::hash::{CellGeometry, CellKey, CellSize};
-use sparsph::io::vtk::read_vtu;
+use sparsph::io::vtk::read_frame;
 use sparsph::random::SplitMix64;
 
 /// Profile the spatial hash on a scene's cell keys and on hostile key sets.
@@ -75,8 +75,8 @@ fn sorted(name: &str, mut cells: Vec<I64Vec3>) -> KeySet {
 
 /// The occupied cells of the input.
 fn input_cells(args: &Args) -> anyhow::Result<(String, Vec<I64Vec3>, TableConfig)> {
-    if args.input.ends_with(".vtu") {
-        let frame = read_vtu(Path::new(&args.input))?;
+    if args.input.ends_with(".vtu") || args.input.ends_with(".pvtu") {
+        let frame = read_frame(Path::new(&args.input))?;
         anyhow::ensure!(
             !frame.positions.is_empty(),
             "{}: the frame has no particles",
