@@ -170,6 +170,56 @@ fn a_rank_that_fails_stops_the_job_with_an_error_naming_it() {
     );
 }
 
+/// Waits until the run in `out` has written the `.pvtu` of `frame`, then
+/// sends `signal` to one of the job's ranks; returns the ranks' pids.
+fn signal_a_rank_after(
+    job: &std::process::Child,
+    out: &str,
+    frame: u32,
+    signal: &str,
+) -> Vec<String> {
+    let started = Instant::now();
+    while !Path::new(out)
+        .join(format!("dam_break_{frame:04}.pvtu"))
+        .exists()
+    {
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "the job never wrote frame {frame}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let ranks = Command::new("pgrep").args(["-f", out]).output().unwrap();
+    let pids: Vec<String> = String::from_utf8_lossy(&ranks.stdout)
+        .lines()
+        .map(str::to_string)
+        .filter(|p| *p != job.id().to_string())
+        .collect();
+    assert!(!pids.is_empty(), "no rank found");
+    Command::new("kill")
+        .args([signal, pids.last().unwrap()])
+        .status()
+        .unwrap();
+    pids
+}
+
+/// Waits (at most a minute: else the job hangs) for `job` to end; it must
+/// fail.
+fn job_fails_within_a_minute(job: &mut std::process::Child, what: &str) {
+    let since = Instant::now();
+    loop {
+        if let Some(status) = job.try_wait().unwrap() {
+            assert!(!status.success(), "the job ended well after {what}");
+            return;
+        }
+        assert!(
+            since.elapsed() < Duration::from_secs(60),
+            "the job hangs after {what}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 #[test]
 fn a_killed_rank_stops_the_job_and_the_run_resumes_on_another_rank_count() {
     let dir = tempfile::tempdir().unwrap();
@@ -178,41 +228,9 @@ fn a_killed_rank_stops_the_job_and_the_run_resumes_on_another_rank_count() {
     let mut args = vec!["run", "--out", &out, "--checkpoint-every", "2"];
     args.extend(frames);
     let mut job = mpirun(2, &args).spawn().unwrap();
-    let started = Instant::now();
-    // Wait for a checkpoint past frame 0 and the frame after it, then kill a rank.
-    while !Path::new(&out).join("dam_break_0005.pvtu").exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(300),
-            "the job never wrote frame 5"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let ranks = Command::new("pgrep").args(["-f", &out]).output().unwrap();
-    let pids: Vec<String> = String::from_utf8_lossy(&ranks.stdout)
-        .lines()
-        .map(str::to_string)
-        .filter(|p| *p != job.id().to_string())
-        .collect();
-    assert!(!pids.is_empty(), "no rank found");
-    Command::new("kill")
-        .args(["-9", pids.last().unwrap()])
-        .status()
-        .unwrap();
-    let killed = Instant::now();
-    loop {
-        if let Some(status) = job.try_wait().unwrap() {
-            assert!(
-                !status.success(),
-                "the job ended well after a rank was killed"
-            );
-            break;
-        }
-        assert!(
-            killed.elapsed() < Duration::from_secs(60),
-            "the job hangs after a rank was killed"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    // After a checkpoint past frame 0 and the frame after it, kill a rank.
+    signal_a_rank_after(&job, &out, 5, "-9");
+    job_fails_within_a_minute(&mut job, "a rank was killed");
     let stopped_at = (0..12)
         .take_while(|f| {
             Path::new(&out)
@@ -262,44 +280,16 @@ fn a_rank_that_hangs_stops_the_job_when_the_others_have_waited_the_limit() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let started = Instant::now();
-    while !Path::new(&out).join("dam_break_0001.pvtu").exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "the job never wrote frame 1"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let ranks = Command::new("pgrep").args(["-f", &out]).output().unwrap();
-    let pids: Vec<String> = String::from_utf8_lossy(&ranks.stdout)
-        .lines()
-        .map(str::to_string)
-        .filter(|p| *p != job.id().to_string())
-        .collect();
     // A rank that stops answering (SIGSTOP), as a rank stuck in a loop would.
-    Command::new("kill")
-        .args(["-STOP", pids.last().unwrap()])
-        .status()
-        .unwrap();
-    let stopped = Instant::now();
-    let status = loop {
-        if let Some(status) = job.try_wait().unwrap() {
-            break status;
-        }
-        assert!(
-            stopped.elapsed() < Duration::from_secs(60),
-            "the job hangs with a stopped rank"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    assert!(!status.success());
+    let pids = signal_a_rank_after(&job, &out, 1, "-STOP");
+    job_fails_within_a_minute(&mut job, "a rank stopped");
     let mut stderr = String::new();
     std::io::Read::read_to_string(&mut job.stderr.take().unwrap(), &mut stderr).unwrap();
     assert!(
         stderr.contains("did not reach an exchange within 3.0 s"),
         "{stderr}"
     );
-    // mpirun has killed the stopped rank too.
+    // mpirun stops the stopped rank with the job; make sure of it.
     for pid in pids {
         Command::new("kill").args(["-9", &pid]).status().unwrap();
     }
