@@ -483,11 +483,19 @@ fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
     builder.build().context("cannot start the worker threads")
 }
 
+/// The flags of `flags` (name, whether given) that were given.
+fn flags_given<'a>(flags: &[(&'a str, bool)]) -> Vec<&'a str> {
+    flags
+        .iter()
+        .filter_map(|&(flag, given)| given.then_some(flag))
+        .collect()
+}
+
 fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     let pool = thread_pool(args.threads)?;
     let resuming = args.resume.is_some();
     if resuming {
-        let given: Vec<&str> = [
+        let given = flags_given(&[
             ("--out", args.out.is_some()),
             ("--steps-per-frame", args.steps_per_frame.is_some()),
             ("--frame-interval", args.frame_interval.is_some()),
@@ -495,10 +503,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
             ("--hash-stats", args.hash_stats),
             ("--checkpoint-every", args.checkpoint_every.is_some()),
             ("--surface", args.surface),
-        ]
-        .into_iter()
-        .filter_map(|(flag, given)| given.then_some(flag))
-        .collect();
+        ]);
         anyhow::ensure!(
             given.is_empty(),
             "`--resume` continues with the settings the checkpoint recorded (only `--frames` may \
@@ -624,13 +629,10 @@ fn run_distributed(
 ) -> anyhow::Result<()> {
     use crate::distributed::comm::Comm;
     use crate::distributed::run::{RankedSettings, resume_ranked, run_ranked};
-    let refused: Vec<&str> = [
+    let refused = flags_given(&[
         ("--hash-stats", args.hash_stats),
         ("--surface", args.surface),
-    ]
-    .into_iter()
-    .filter_map(|(flag, given)| given.then_some(flag))
-    .collect();
+    ]);
     anyhow::ensure!(
         refused.is_empty(),
         "a distributed run (mpirun -n {}) writes no hash statistics or surfaces yet; drop {} \

@@ -15,9 +15,9 @@ use hashbrown::{HashMap, HashSet};
 use rayon::prelude::*;
 
 use super::comm::Comm;
-use super::territory::Territory;
+use super::territory::{Territory, key_range};
 use super::wire::{self, Wire};
-use crate::hash::{CellGeometry, OFFSETS, key_cells};
+use crate::hash::{CellGeometry, OFFSETS};
 use crate::neighbors::searched_offsets;
 use crate::particles::Particles;
 use crate::peers::Peers;
@@ -375,10 +375,7 @@ fn occupied(particles: &Particles, geometry: &CellGeometry) -> Vec<I64Vec3> {
 
 /// The cell of `geometry` of a particle at `x`, clamped as its key is.
 fn cell(geometry: &CellGeometry, x: DVec3) -> I64Vec3 {
-    let (lo, hi) = match geometry.key {
-        crate::hash::KeyWidth::Narrow => key_cells::<u64>(),
-        crate::hash::KeyWidth::Wide => key_cells::<u128>(),
-    };
+    let (lo, hi) = key_range(geometry.key);
     geometry
         .cell_of(x)
         .clamp(I64Vec3::splat(lo), I64Vec3::splat(hi))

@@ -184,7 +184,7 @@ impl Territory {
 }
 
 /// The cells keys of `width` may name ([`crate::hash::key_cells`]).
-fn key_range(width: KeyWidth) -> (i64, i64) {
+pub(super) fn key_range(width: KeyWidth) -> (i64, i64) {
     match width {
         KeyWidth::Narrow => crate::hash::key_cells::<u64>(),
         KeyWidth::Wide => crate::hash::key_cells::<u128>(),
