@@ -422,8 +422,21 @@ pub(crate) fn write_state(
         frame,
         state,
     )?;
-    for (_, old) in checkpoint::list(out, &scene.name)?.into_iter().skip(2) {
-        std::fs::remove_file(&old).map_err(|e| Error::io(&old, e))?;
+    prune_checkpoints(out, &scene.name)
+}
+
+/// Removes all but the two newest checkpoints of scene `name` in `out`
+/// (files or manifests with their pieces), and the pieces no remaining
+/// manifest names: a crash between the newest and the one before it
+/// still leaves one to resume from.
+pub(crate) fn prune_checkpoints(out: &Path, name: &str) -> Result<()> {
+    let all = checkpoint::list(out, name)?;
+    for (_, old) in all.iter().skip(2) {
+        checkpoint::remove(old)?;
+    }
+    let kept: Vec<u32> = all.iter().take(2).map(|(f, _)| *f).collect();
+    for piece in checkpoint::orphan_pieces(out, name, &kept)? {
+        std::fs::remove_file(&piece).map_err(|e| Error::io(&piece, e))?;
     }
     Ok(())
 }
@@ -550,6 +563,12 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
         s.strip_suffix(suffix)
             .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
     };
+    // `FFFF_rR` and the suffix: a rank's piece of frame FFFF.
+    let ranked = |s: &str, suffix: &str| {
+        s.split_once("_r").is_some_and(|(f, r)| {
+            !f.is_empty() && f.bytes().all(|b| b.is_ascii_digit()) && digits(r, suffix)
+        })
+    };
     let Some(rest) = file.strip_prefix(name) else {
         return false;
     };
@@ -562,18 +581,13 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
             .is_some_and(|r| digits(r, ".vtu"))
         || rest.strip_prefix('_').is_some_and(|r| digits(r, ".vtu"))
         || rest.strip_prefix('_').is_some_and(|r| digits(r, ".pvtu"))
-        || rest
-            .strip_prefix('_')
-            .and_then(|r| r.split_once("_r"))
-            .is_some_and(|(f, r)| {
-                !f.is_empty() && f.bytes().all(|b| b.is_ascii_digit()) && digits(r, ".vtu")
-            })
+        || rest.strip_prefix('_').is_some_and(|r| ranked(r, ".vtu"))
         || rest
             .strip_prefix("_surface_")
             .is_some_and(|r| digits(r, ".vtu"))
         || rest
             .strip_prefix("_checkpoint_")
-            .is_some_and(|r| digits(r, ".bin"))
+            .is_some_and(|r| digits(r, ".bin") || digits(r, ".json") || ranked(r, ".bin"))
 }
 
 /// Checks that `out` holds only files a run of `name` writes (unless
@@ -733,7 +747,13 @@ mod tests {
 
     #[test]
     fn a_distributed_runs_pieces_and_parallel_files_count_as_files_sparsph_writes() {
-        for file in ["run_0003_r0.vtu", "run_0003_r17.vtu", "run_0003.pvtu"] {
+        for file in [
+            "run_0003_r0.vtu",
+            "run_0003_r17.vtu",
+            "run_0003.pvtu",
+            "run_checkpoint_0004_r3.bin",
+            "run_checkpoint_0004.json",
+        ] {
             assert!(written_by_sparsph(file, "run"), "{file}");
         }
         for file in [
@@ -741,6 +761,8 @@ mod tests {
             "run__r1.vtu",
             "run_0003_rx.vtu",
             "run_x.pvtu",
+            "run_checkpoint_0004_r.bin",
+            "run_checkpoint_.json",
         ] {
             assert!(!written_by_sparsph(file, "run"), "{file}");
         }

@@ -72,9 +72,14 @@ pub struct Rank<C: Comm> {
     since_cut: u32,
 }
 
-/// The most loaded rank may own this many times the mean of the particles
-/// before the territories are cut anew ([`Rank::rebalance`]).
+/// The most loaded rank may cost this many times the mean before the
+/// territories are cut anew ([`Rank::rebalance`]).
 pub const REBALANCE_ABOVE: f64 = 1.1;
+
+/// How far one rebalance may move a boundary: this fraction of the mean
+/// rank cost changes hands across it at most, so a flow that shifts
+/// quickly moves a bounded number of particles per rebalance.
+pub const REBALANCE_STEP: f64 = 0.25;
 
 /// Searches between two looks at the balance: cutting anew gathers every
 /// occupied cell on every rank, which should not happen at every search
@@ -134,36 +139,35 @@ impl<C: Comm> Rank<C> {
         self.comm.exchange(outgoing)
     }
 
-    /// Every [`REBALANCE_EVERY`] searches: when the most loaded rank owns
-    /// more than [`REBALANCE_ABOVE`] times the mean of the particles
-    /// (`particles`: this rank's own, before they migrate), cuts the
-    /// territories anew from every rank's occupied cells, weighed by their
-    /// particles, and keeps the new cut if it is better balanced. Every rank
-    /// computes the same cut from the same cells.
+    /// Every [`REBALANCE_EVERY`] searches: when the most loaded rank's cost
+    /// exceeds [`REBALANCE_ABOVE`] times the mean (`particles`: this rank's
+    /// own, before they migrate; [`stencil_costs`] of its own cells), cuts
+    /// the territories anew from every rank's occupied cells weighed by
+    /// the same costs, moving each boundary by at most [`REBALANCE_STEP`]
+    /// of the mean, and keeps the new cut if its heaviest rank is lighter.
+    /// Every rank computes the same cut from the same cells.
     fn rebalance(&mut self, particles: &Particles) {
         self.since_cut += 1;
         if self.since_cut < REBALANCE_EVERY {
             return;
         }
         self.since_cut = 0;
-        let counts: Vec<u64> = self
+        let geometry = *self.territory.geometry();
+        let mine = histogram(particles, &geometry);
+        let cost: u64 = stencil_costs(&mine).iter().map(|c| c.1).sum();
+        let costs: Vec<u64> = self
             .comm
-            .share((particles.len() as u64).to_le_bytes().to_vec())
+            .share(cost.to_le_bytes().to_vec())
             .iter()
             .map(|m| u64::get(m))
             .collect();
         let (total, most) = (
-            counts.iter().sum::<u64>(),
-            counts.iter().copied().max().unwrap_or(0),
+            costs.iter().sum::<u64>(),
+            costs.iter().copied().max().unwrap_or(0),
         );
-        let mean = total as f64 / counts.len() as f64;
+        let mean = total as f64 / costs.len() as f64;
         if total == 0 || (most as f64) <= REBALANCE_ABOVE * mean {
             return;
-        }
-        let geometry = *self.territory.geometry();
-        let mut mine: HashMap<I64Vec3, u64, Hasher> = HashMap::with_hasher(hasher());
-        for &x in &particles.position {
-            *mine.entry(cell(&geometry, x)).or_default() += 1;
         }
         let mut bytes = Vec::with_capacity(mine.len() * 32);
         for (c, n) in &mine {
@@ -176,9 +180,8 @@ impl<C: Comm> Rank<C> {
                 *all.entry(I64Vec3::get(b)).or_default() += u64::get(&b[24..]);
             }
         }
-        let mut cells: Vec<(I64Vec3, u64)> = all.into_iter().collect();
-        cells.sort_unstable_by_key(|c| c.0.to_array());
-        let cut = self.territory.recut(&cells);
+        let cells = stencil_costs(&all);
+        let cut = self.territory.recut(&cells, REBALANCE_STEP);
         let heaviest = |t: &Territory| {
             let mut load = vec![0u64; t.ranks()];
             for &(c, n) in &cells {
@@ -358,6 +361,35 @@ const OWNER_CHUNK: usize = 4096;
 /// The distinct cells of `geometry` holding `particles`, in coordinate
 /// order. Particles are mostly in cell order (since the last search), so
 /// runs of one cell are merged before the sort.
+/// The particles of each occupied cell of `geometry`.
+fn histogram(particles: &Particles, geometry: &CellGeometry) -> HashMap<I64Vec3, u64, Hasher> {
+    let mut cells: HashMap<I64Vec3, u64, Hasher> = HashMap::with_hasher(hasher());
+    for &x in &particles.position {
+        *cells.entry(cell(geometry, x)).or_default() += 1;
+    }
+    cells
+}
+
+/// The occupied `cells` (particles per cell), sorted, with their costs:
+/// particles times the particles of the 27 cells around (its own
+/// included), the pair candidates its particles search, a cell-level
+/// count of particles times neighbours that every rank computes alike from
+/// the same cells.
+fn stencil_costs(cells: &HashMap<I64Vec3, u64, Hasher>) -> Vec<(I64Vec3, u64)> {
+    let mut costs: Vec<(I64Vec3, u64)> = cells
+        .iter()
+        .map(|(&c, &n)| {
+            let around: u64 = crate::hash::OFFSETS
+                .iter()
+                .filter_map(|&d| cells.get(&(c + d)))
+                .sum();
+            (c, n * around)
+        })
+        .collect();
+    costs.sort_unstable_by_key(|c| c.0.to_array());
+    costs
+}
+
 fn occupied(particles: &Particles, geometry: &CellGeometry) -> Vec<I64Vec3> {
     let mut cells: Vec<I64Vec3> = particles
         .position

@@ -284,14 +284,22 @@ pub const CUT_SLACK: f64 = 0.02;
 /// its share within [`CUT_SLACK`] of it, else where the running cost is
 /// nearest the share; never before the previous cut.
 pub(super) fn cuts(prefix: &[u64], gap: &[bool], ranks: usize) -> Vec<usize> {
+    let total = prefix[prefix.len() - 1] as u128;
+    let targets: Vec<u128> = (1..ranks as u128).map(|r| r * total).collect();
+    cuts_to(prefix, gap, &targets)
+}
+
+/// [`cuts`] with the running cost before inner cut `r` (1-based) aimed at
+/// `targets[r - 1] / ranks` instead of the even share (`targets` are in
+/// units of cost times ranks, non-decreasing, `ranks - 1` of them).
+pub(super) fn cuts_to(prefix: &[u64], gap: &[bool], targets: &[u128]) -> Vec<usize> {
     let cells = prefix.len() - 1;
-    let n = ranks as u128;
+    let n = targets.len() as u128 + 1;
     let total = prefix[cells] as u128;
     let slack = (CUT_SLACK * total as f64) as u128;
     let scaled = |k: usize| prefix[k] as u128 * n;
     let mut bounds = vec![0usize];
-    for r in 1..n {
-        let target = r * total;
+    for &target in targets {
         let miss = |k: usize| scaled(k).abs_diff(target);
         let at = prefix
             .partition_point(|&p| (p as u128) * n < target)

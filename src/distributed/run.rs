@@ -4,8 +4,8 @@
 //! each writes its piece of every frame (`NAME_FFFF_rR.vtu`), and rank 0
 //! the parallel file listing them (`NAME_FFFF.pvtu`) and the `.pvd` listing
 //! those, so that ParaView opens the run as it opens one of one process.
-//! Checkpoints are the ordinary ones, written by rank 0 from every rank's
-//! particles, so a run resumes on any number of processes.
+//! Checkpoints are one ordinary checkpoint file per rank and a manifest
+//! rank 0 writes last, so a run resumes on any number of processes.
 
 use std::path::Path;
 use std::time::Instant;
@@ -14,16 +14,19 @@ use super::comm::Comm;
 use super::halo::{Rank, Traffic};
 use super::partition::Curve;
 use super::territory::Territory;
-use super::wire;
+use super::wire::Wire;
 use crate::error::{Error, Result};
 use crate::io::OutputOptions;
+use crate::io::checkpoint::{
+    self,
+    manifest::{Manifest, Piece},
+};
 use crate::io::series::Series;
 use crate::io::vtk::{Frame, write_pvtu, write_vtu};
-use crate::particles::Particles;
 use crate::run::{
-    RunSettings, advance_to_frame_with, extend, frame_fields, newest_checkpoint,
-    parallel_frame_file_name, piece_file_name, prepare_folder, remove_temporaries, restored_series,
-    write_moving_solids, write_solids, write_state,
+    advance_to_frame_with, extend, frame_fields, newest_checkpoint, parallel_frame_file_name,
+    piece_file_name, prepare_folder, prune_checkpoints, remove_temporaries, restored_series,
+    write_moving_solids, write_solids,
 };
 use crate::scene::Scene;
 use crate::sim::{SimState, Simulation};
@@ -36,7 +39,7 @@ pub struct RankedSettings {
     /// Write into a folder that holds files sparsph did not write.
     pub force: bool,
     /// A checkpoint after every this many frames (frame 0 included; 0 for
-    /// none), written by rank 0 from every rank's particles.
+    /// none): a piece per rank and a manifest.
     pub checkpoint_every: u32,
 }
 
@@ -240,11 +243,14 @@ fn drive<C: Comm>(
     })
 }
 
-/// Gathers every rank's own particles on rank 0, which writes them with
-/// the clock as the ordinary checkpoint of frame `frame`: any number of
-/// processes (one included) resumes from it. The particles are in rank
-/// order; the next search puts them in cell order, by id within a cell,
-/// whatever order they came in.
+/// Writes the checkpoint of frame `frame`: each rank its own particles
+/// with the clock (`NAME_checkpoint_FFFF_rR.bin`), then, once every piece
+/// is written, rank 0 the manifest naming them with their checksums and
+/// particle counts. A crash before the manifest leaves the previous
+/// checkpoint the newest. Any number of processes (one included) resumes
+/// from it: the pieces are read in rank order, and the next search puts
+/// the particles in cell order, by id within a cell, whatever order they
+/// came in.
 fn checkpoint<C: Comm>(
     sim: &Simulation,
     rank: &mut Rank<C>,
@@ -254,30 +260,43 @@ fn checkpoint<C: Comm>(
     frame: u32,
 ) -> Result<()> {
     let p = sim.particles();
-    let mut mine = Vec::new();
-    for i in (0..p.len()).filter(|&i| !rank.is_copy(p.id[i])) {
-        wire::put_particle(p, i, &mut mine);
-    }
-    let mut outgoing = vec![Vec::new(); rank.comm().size()];
-    outgoing[0] = mine;
-    let incoming = rank.comm().exchange(outgoing);
-    if rank.rank() != 0 {
-        return Ok(());
-    }
-    let mut particles = Particles::default();
-    for bytes in incoming {
-        wire::get_particles(&bytes, &mut particles);
-    }
+    let mine: Vec<bool> = p.id.iter().map(|&id| !rank.is_copy(id)).collect();
+    let mut particles = p.clone();
+    particles.retain(&mine);
+    let count = particles.len() as u64;
     let state = SimState {
         particles,
         clock: sim.clock(),
     };
-    let run = RunSettings {
-        options: OutputOptions::default(),
-        checkpoint_every: settings.checkpoint_every,
-        force: true,
-    };
-    write_state(scene, out, &run, frame, &state)
+    let file = checkpoint::piece_file_name(&scene.name, frame, rank.rank());
+    let options = OutputOptions::default();
+    let written = checkpoint::write(
+        &out.join(&file),
+        scene,
+        options,
+        settings.checkpoint_every,
+        frame,
+        &state,
+    );
+    let crc = agree_on(rank.comm(), written)?;
+    let mut record = count.to_le_bytes().to_vec();
+    record.extend_from_slice(&crc.to_le_bytes());
+    let records = rank.comm().share(record);
+    if rank.rank() != 0 {
+        return Ok(());
+    }
+    let pieces = records
+        .iter()
+        .enumerate()
+        .map(|(r, b)| Piece {
+            file: checkpoint::piece_file_name(&scene.name, frame, r),
+            particles: u64::get(b),
+            crc32: u32::get(&b[8..]),
+        })
+        .collect();
+    let manifest = out.join(checkpoint::manifest_file_name(&scene.name, frame));
+    Manifest::new(frame, pieces).write(&manifest)?;
+    prune_checkpoints(out, &scene.name)
 }
 
 /// Makes every rank return the same error when `result` is one on any:

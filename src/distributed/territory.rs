@@ -8,7 +8,7 @@
 use glam::{DVec3, I64Vec3};
 use rayon::prelude::*;
 
-use super::partition::{CellLoad, CellLoads, Curve, clean_cuts, cuts};
+use super::partition::{CellLoad, CellLoads, Curve, clean_cuts, cuts, cuts_to};
 use crate::Simulation;
 use crate::hash::order::hilbert_index;
 use crate::hash::{CellGeometry, CellKey, KeyWidth};
@@ -64,6 +64,43 @@ impl Territory {
         ranks: usize,
     ) -> Self {
         assert!(ranks >= 1, "at least one rank");
+        let mut territory = Territory::framed(geometry, curve, cells);
+        let along = territory.along(cells);
+        let bounds = cuts(&along.prefix, &along.clean, ranks);
+        territory.starts = along.starts(&bounds);
+        territory
+    }
+
+    /// The same territories' kind (cells and curve) cut anew for `cells`
+    /// (as [`Territory::cut`]), but with each boundary moved by at most
+    /// `bound` times the mean rank cost from where these territories put
+    /// it: the cost below boundary `r` (owned by ranks `0..r` now) goes
+    /// towards `r` shares, by no more than the bound.
+    pub fn recut(&self, cells: &[(I64Vec3, u64)], bound: f64) -> Self {
+        let ranks = self.ranks();
+        let mut below = vec![0u128; ranks + 1];
+        for &(cell, cost) in cells {
+            below[self.owner_of_cell(cell) + 1] += cost as u128;
+        }
+        for r in 1..=ranks {
+            below[r] += below[r - 1];
+        }
+        let (n, total) = (ranks as u128, below[ranks]);
+        let step = (bound * total as f64) as u128;
+        let targets: Vec<u128> = (1..ranks)
+            .map(|r| {
+                (r as u128 * total).clamp((below[r] * n).saturating_sub(step), below[r] * n + step)
+            })
+            .collect();
+        let mut territory = Territory::framed(self.geometry, self.curve, cells);
+        let along = territory.along(cells);
+        let bounds = cuts_to(&along.prefix, &along.clean, &targets);
+        territory.starts = along.starts(&bounds);
+        territory
+    }
+
+    /// One rank owning everything, along `curve` over the box of `cells`.
+    fn framed(geometry: CellGeometry, curve: Curve, cells: &[(I64Vec3, u64)]) -> Self {
         let (lo, hi) = key_range(geometry.key);
         let first = cells.first().map_or(I64Vec3::ZERO, |c| c.0);
         let lowest = cells
@@ -75,15 +112,20 @@ impl Territory {
             .fold(first, |m, c| m.max(c.0))
             .min(I64Vec3::splat(hi));
         let span = (highest - lowest).max_element().max(1) as u64;
-        let mut territory = Territory {
+        Territory {
             curve,
             geometry,
             lowest,
             highest,
             bits: (u64::BITS - span.leading_zeros()).min(42),
             starts: vec![0],
-        };
-        let index: Vec<u128> = cells.par_iter().map(|c| territory.position(c.0)).collect();
+        }
+    }
+
+    /// `cells` in the order of this curve, with their running costs and
+    /// clean cuts.
+    fn along(&self, cells: &[(I64Vec3, u64)]) -> Along {
+        let index: Vec<u128> = cells.par_iter().map(|c| self.position(c.0)).collect();
         let mut order: Vec<u32> = (0..index.len() as u32).collect();
         order.par_sort_unstable_by_key(|&c| index[c as usize]);
         let mut prefix = vec![0u64];
@@ -99,27 +141,13 @@ impl Territory {
                 octants: [0; 8],
             })
             .collect();
-        let bounds = cuts(&prefix, &clean_cuts(&loads, &order), ranks);
-        // A cut between cells at curve positions `a < b` goes halfway: a
-        // drop near either side that moves keeps to its side longer.
-        let at = |k: usize| index[order[k] as usize];
-        territory.starts = bounds[1..ranks]
-            .iter()
-            .map(|&b| match b {
-                _ if b >= order.len() => u128::MAX,
-                0 => 0,
-                _ => at(b - 1) + (at(b) - at(b - 1)).div_ceil(2),
-            })
-            .fold(vec![0], |mut s, p| {
-                s.push(p.max(*s.last().unwrap()));
-                s
-            });
-        territory
-    }
-
-    /// The same territories' kind (cells and curve) cut anew for `cells`.
-    pub fn recut(&self, cells: &[(I64Vec3, u64)]) -> Self {
-        Territory::cut(self.geometry, self.curve, cells, self.ranks())
+        let clean = clean_cuts(&loads, &order);
+        let positions = order.iter().map(|&c| index[c as usize]).collect();
+        Along {
+            positions,
+            prefix,
+            clean,
+        }
     }
 
     /// Number of ranks.
@@ -183,6 +211,38 @@ impl Territory {
     }
 }
 
+/// Occupied cells in curve order.
+struct Along {
+    /// Their curve positions, ascending.
+    positions: Vec<u128>,
+    /// Running costs, from 0 (one more than cells).
+    prefix: Vec<u64>,
+    /// Whether a cut before each is clean ([`clean_cuts`]).
+    clean: Vec<bool>,
+}
+
+impl Along {
+    /// The first curve position of each rank for cuts `bounds` (indices
+    /// into the curve order, as [`cuts`] gives them). A cut between cells at
+    /// curve positions `a < b` goes halfway: a drop near either side that
+    /// moves keeps to its side longer.
+    fn starts(&self, bounds: &[usize]) -> Vec<u128> {
+        let ranks = bounds.len() - 1;
+        let at = |k: usize| self.positions[k];
+        bounds[1..ranks]
+            .iter()
+            .map(|&b| match b {
+                _ if b >= self.positions.len() => u128::MAX,
+                0 => 0,
+                _ => at(b - 1) + (at(b) - at(b - 1)).div_ceil(2),
+            })
+            .fold(vec![0], |mut s, p| {
+                s.push(p.max(*s.last().unwrap()));
+                s
+            })
+    }
+}
+
 /// The cells keys of `width` may name ([`crate::hash::key_cells`]).
 pub(super) fn key_range(width: KeyWidth) -> (i64, i64) {
     match width {
@@ -216,6 +276,29 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_recut_moves_each_boundary_by_at_most_its_bound_and_converges() {
+        let scene = crate::Scene::built_in("dam_break", &["h=0.05".into()]).unwrap();
+        let geometry = scene.cell_geometry();
+        let row: Vec<(I64Vec3, u64)> = (0..100).map(|x| (I64Vec3::new(x, 0, 0), 1)).collect();
+        let first = |t: &Territory| (0..100).filter(|&x| t.owner_of_cell(row[x].0) == 0).count();
+        // Cut for the first 20 cells only: rank 0 owns 10 of the 100.
+        let mut t = Territory::cut(geometry, Curve::Morton, &row[..20], 2);
+        assert_eq!(first(&t), 10);
+        assert_eq!(first(&Territory::cut(geometry, Curve::Morton, &row, 2)), 50);
+        // A quarter of the mean (50 cells) is 12.5 cells a recut: 12 whole.
+        let mut owned = vec![first(&t)];
+        for _ in 0..4 {
+            t = t.recut(&row, 0.25);
+            owned.push(first(&t));
+        }
+        assert_eq!(
+            owned,
+            [10, 22, 34, 46, 50],
+            "cells rank 0 owns after each recut"
+        );
     }
 
     #[test]

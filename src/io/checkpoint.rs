@@ -1,7 +1,11 @@
 //! Consumes a simulation's complete state with the run's settings and
 //! produces a checkpoint file (`NAME_checkpoint_FFFF.bin`), written
 //! atomically; reads such a file back, refusing any that is truncated,
-//! corrupt, of another format version or of another scene.
+//! corrupt, of another format version or of another scene. A distributed
+//! run writes one such file per rank (`NAME_checkpoint_FFFF_rR.bin`, its
+//! own particles) and then one manifest (`NAME_checkpoint_FFFF.json`)
+//! naming them with their checksums: the manifest is the checkpoint, and
+//! reading it reads the pieces as one state.
 //!
 //! Layout (all little-endian):
 //! - 8 bytes magic `SPHCKPT\0`, `u32` format version ([`VERSION`]);
@@ -22,6 +26,8 @@ use crate::io::{OutputOptions, write_atomic};
 use crate::particles::Particles;
 use crate::scene::Scene;
 use crate::sim::{Clock, SimState};
+
+pub mod manifest;
 
 /// The first bytes of every checkpoint.
 pub const MAGIC: &[u8; 8] = b"SPHCKPT\0";
@@ -61,8 +67,22 @@ pub fn file_name(name: &str, frame: u32) -> String {
     format!("{name}_checkpoint_{frame:04}.bin")
 }
 
+/// The file name of rank `rank`'s piece of the checkpoint after frame
+/// `frame` of a distributed run of a scene called `name`.
+pub fn piece_file_name(name: &str, frame: u32, rank: usize) -> String {
+    format!("{name}_checkpoint_{frame:04}_r{rank}.bin")
+}
+
+/// The file name of the manifest of a distributed run's checkpoint after
+/// frame `frame` of a scene called `name`.
+pub fn manifest_file_name(name: &str, frame: u32) -> String {
+    format!("{name}_checkpoint_{frame:04}.json")
+}
+
 /// Writes the checkpoint of `state` after frame `frame` into `path`,
 /// atomically: a crash leaves the old file or the new one, never a torn one.
+/// Returns the file's checksum (its last four bytes), which a manifest
+/// records for a piece.
 pub fn write(
     path: &Path,
     scene: &Scene,
@@ -70,7 +90,29 @@ pub fn write(
     checkpoint_every: u32,
     frame: u32,
     state: &SimState,
-) -> Result<()> {
+) -> Result<u32> {
+    let bytes = encode(path, scene, options, checkpoint_every, frame, state)?;
+    write_atomic(path, |w| w.write_all(&bytes))?;
+    Ok(stored_crc(&bytes))
+}
+
+/// The checksum a file of `bytes` ends with (0 for one too short to hold one).
+fn stored_crc(bytes: &[u8]) -> u32 {
+    bytes.len().checked_sub(4).map_or(0, |k| {
+        u32::from_le_bytes(bytes[k..].try_into().expect("4 bytes"))
+    })
+}
+
+/// The bytes of a checkpoint (see the module's layout); `path` only names
+/// the file in an error.
+fn encode(
+    path: &Path,
+    scene: &Scene,
+    options: OutputOptions,
+    checkpoint_every: u32,
+    frame: u32,
+    state: &SimState,
+) -> Result<Vec<u8>> {
     let p = &state.particles;
     let header = Header {
         scene: scene.clone(),
@@ -110,7 +152,7 @@ pub fn write(
     }
     let crc = crc32fast::hash(&bytes);
     bytes.extend_from_slice(&crc.to_le_bytes());
-    write_atomic(path, |w| w.write_all(&bytes))
+    Ok(bytes)
 }
 
 /// A reader over the checkpoint's bytes that fails, naming what was
@@ -160,15 +202,44 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// Reads the checkpoint at `path`. Fails with [`Error::Checkpoint`] naming
-/// the file when it is not a checkpoint, is truncated or corrupt (its
-/// checksum does not match), or has another format version.
+/// Reads the checkpoint at `path`: a checkpoint file, or a manifest and
+/// the pieces it names. Fails with [`Error::Checkpoint`] naming the file
+/// when it is not a checkpoint, is truncated or corrupt (its checksum does
+/// not match), or has another format version; for a manifest, also when a
+/// piece is missing, is not the one it names, or disagrees with the others.
 pub fn read(path: &Path) -> Result<Checkpoint> {
+    if is_manifest(path) {
+        return manifest::read(path);
+    }
+    read_file(path).map(|(c, _)| c)
+}
+
+/// Reads one checkpoint file, with its stored checksum.
+fn read_file(path: &Path) -> Result<(Checkpoint, u32)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    decode(&bytes).map_err(|message| Error::Checkpoint {
+    let c = decode(&bytes).map_err(|message| Error::Checkpoint {
         path: path.to_path_buf(),
         message,
-    })
+    })?;
+    Ok((c, stored_crc(&bytes)))
+}
+
+fn is_manifest(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e == "json")
+}
+
+/// Removes the checkpoint at `path`: a file, or a manifest and then its
+/// pieces (so that no manifest is ever left naming a missing piece).
+pub fn remove(path: &Path) -> Result<()> {
+    let pieces = match is_manifest(path) {
+        true => manifest::pieces(path),
+        false => Vec::new(),
+    };
+    std::fs::remove_file(path).map_err(|e| Error::io(path, e))?;
+    for piece in pieces.iter().filter(|p| p.exists()) {
+        std::fs::remove_file(piece).map_err(|e| Error::io(piece, e))?;
+    }
+    Ok(())
 }
 
 /// Decodes a checkpoint's bytes (see the module's layout).
@@ -248,8 +319,10 @@ pub fn list_any(dir: &Path) -> Result<Vec<(u32, PathBuf)>> {
     scan(dir, None)
 }
 
-/// The files `SCENE_checkpoint_FFFF.bin` in `dir` (of scene `name` only,
-/// when given), by frame, newest first; ties in file-name order.
+/// The checkpoints `SCENE_checkpoint_FFFF.bin` and manifests
+/// `SCENE_checkpoint_FFFF.json` in `dir` (of scene `name` only, when
+/// given), by frame, newest first; ties in file-name order. Pieces of a
+/// distributed checkpoint are not checkpoints by themselves.
 fn scan(dir: &Path, name: Option<&str>) -> Result<Vec<(u32, PathBuf)>> {
     let mut found = Vec::new();
     for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
@@ -257,6 +330,7 @@ fn scan(dir: &Path, name: Option<&str>) -> Result<Vec<(u32, PathBuf)>> {
         let file = entry.file_name().to_string_lossy().into_owned();
         let frame = file
             .strip_suffix(".bin")
+            .or_else(|| file.strip_suffix(".json"))
             .and_then(|stem| stem.rsplit_once("_checkpoint_"))
             .filter(|(scene, _)| name.is_none_or(|n| n == *scene))
             .and_then(|(_, digits)| digits.parse::<u32>().ok());
@@ -265,6 +339,29 @@ fn scan(dir: &Path, name: Option<&str>) -> Result<Vec<(u32, PathBuf)>> {
         }
     }
     found.sort_by(|a, b| b.0.cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
+    Ok(found)
+}
+
+/// The pieces `SCENE_checkpoint_FFFF_rR.bin` of scene `name` in `dir`
+/// whose frame no manifest among `kept` has: what a distributed run left
+/// of checkpoints it did not finish or has since replaced.
+pub fn orphan_pieces(dir: &Path, name: &str, kept: &[u32]) -> Result<Vec<PathBuf>> {
+    let prefix = format!("{name}_checkpoint_");
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let frame = file
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix(".bin"))
+            .and_then(|rest| rest.split_once("_r"))
+            .filter(|(_, rank)| rank.parse::<usize>().is_ok())
+            .and_then(|(digits, _)| digits.parse::<u32>().ok());
+        if frame.is_some_and(|f| !kept.contains(&f)) {
+            found.push(entry.path());
+        }
+    }
+    found.sort();
     Ok(found)
 }
 

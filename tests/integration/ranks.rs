@@ -179,6 +179,20 @@ fn a_distributed_run_resumes_on_another_rank_count_and_on_one_process_with_the_s
         on_threads(2, move |comm| {
             run_ranked(&scene, &o, comm, settings).unwrap()
         });
+        assert_eq!(
+            checkpoint_files(&out),
+            [1, 2]
+                .map(|f| {
+                    let name = format!("dam_break_checkpoint_000{f}");
+                    [
+                        format!("{name}.json"),
+                        format!("{name}_r0.bin"),
+                        format!("{name}_r1.bin"),
+                    ]
+                })
+                .concat(),
+            "the two newest checkpoints, a piece per rank and a manifest each"
+        );
         // Extended from its last checkpoint (frame 2) to 6 frames.
         match resumed_on {
             1 => {
@@ -207,4 +221,34 @@ fn a_distributed_run_resumes_on_another_rank_count_and_on_one_process_with_the_s
         let series = sparsph::io::series::Series::read(&out.join("dam_break.pvd")).unwrap();
         assert_eq!(series.entries().len(), 6, "resumed on {resumed_on}");
     }
+}
+
+/// The names of the checkpoint files in `out` (manifests and pieces), sorted.
+fn checkpoint_files(out: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("_checkpoint_"))
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn a_jet_that_starts_on_one_rank_spreads_over_all_by_bounded_rebalances() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = shipped("jet", &["frames=6"]);
+    let summaries = run_on_threads(&scene, dir.path(), 3, Curve::Hilbert);
+    let owned: Vec<usize> = summaries.iter().map(|s| s.owned).collect();
+    let rebalances = summaries[0].traffic.rebalances;
+    // Each rebalance moves a boundary by at most a quarter of the mean cost,
+    // so spreading takes several; at the end no rank holds much more than
+    // its share.
+    assert!(rebalances >= 3, "{rebalances} rebalances");
+    let mean = owned.iter().sum::<usize>() as f64 / 3.0;
+    let most = *owned.iter().max().unwrap() as f64;
+    assert!(
+        most <= 1.25 * mean,
+        "owned {owned:?} after {rebalances} rebalances"
+    );
 }
