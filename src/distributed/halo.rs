@@ -152,35 +152,11 @@ impl<C: Comm> Rank<C> {
             return;
         }
         self.since_cut = 0;
-        let geometry = *self.territory.geometry();
-        let mine = histogram(particles, &geometry);
-        let cost: u64 = stencil_costs(&mine).iter().map(|c| c.1).sum();
-        let costs: Vec<u64> = self
-            .comm
-            .share(cost.to_le_bytes().to_vec())
-            .iter()
-            .map(|m| u64::get(m))
-            .collect();
-        let (total, most) = (
-            costs.iter().sum::<u64>(),
-            costs.iter().copied().max().unwrap_or(0),
-        );
-        let mean = total as f64 / costs.len() as f64;
-        if total == 0 || (most as f64) <= REBALANCE_ABOVE * mean {
+        let mine = histogram(particles, self.territory.geometry());
+        if !self.imbalanced(&mine) {
             return;
         }
-        let mut bytes = Vec::with_capacity(mine.len() * 32);
-        for (c, n) in &mine {
-            c.put(&mut bytes);
-            n.put(&mut bytes);
-        }
-        let mut all: HashMap<I64Vec3, u64, Hasher> = HashMap::with_hasher(hasher());
-        for message in self.comm.share(bytes) {
-            for b in message.chunks_exact(32) {
-                *all.entry(I64Vec3::get(b)).or_default() += u64::get(&b[24..]);
-            }
-        }
-        let cells = stencil_costs(&all);
+        let cells = stencil_costs(&self.all_cells(&mine));
         let cut = self.territory.recut(&cells, REBALANCE_STEP);
         let heaviest = |t: &Territory| {
             let mut load = vec![0u64; t.ranks()];
@@ -193,6 +169,39 @@ impl<C: Comm> Rank<C> {
             self.territory = cut;
             self.traffic.rebalances += 1;
         }
+    }
+
+    /// Whether the most loaded rank costs more than [`REBALANCE_ABOVE`]
+    /// times the mean, each rank's cost the [`stencil_costs`] of its cells
+    /// `mine` (an exchange of 8 bytes with every rank).
+    fn imbalanced(&mut self, mine: &HashMap<I64Vec3, u64, Hasher>) -> bool {
+        let cost: u64 = stencil_costs(mine).iter().map(|c| c.1).sum();
+        let costs: Vec<u64> = self
+            .comm
+            .share(cost.to_le_bytes().to_vec())
+            .iter()
+            .map(|m| u64::get(m))
+            .collect();
+        let total = costs.iter().sum::<u64>();
+        let most = costs.iter().copied().max().unwrap_or(0);
+        total > 0 && most as f64 > REBALANCE_ABOVE * total as f64 / costs.len() as f64
+    }
+
+    /// Every rank's occupied cells with their particles, from each rank's
+    /// own `mine`.
+    fn all_cells(&mut self, mine: &HashMap<I64Vec3, u64, Hasher>) -> HashMap<I64Vec3, u64, Hasher> {
+        let mut bytes = Vec::with_capacity(mine.len() * 32);
+        for (c, n) in mine {
+            c.put(&mut bytes);
+            n.put(&mut bytes);
+        }
+        let mut all: HashMap<I64Vec3, u64, Hasher> = HashMap::with_hasher(hasher());
+        for message in self.comm.share(bytes) {
+            for b in message.chunks_exact(32) {
+                *all.entry(I64Vec3::get(b)).or_default() += u64::get(&b[24..]);
+            }
+        }
+        all
     }
 
     /// Sends away the particles outside this rank's territory and takes in

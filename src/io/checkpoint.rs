@@ -91,7 +91,15 @@ pub fn write(
     frame: u32,
     state: &SimState,
 ) -> Result<u32> {
-    let bytes = encode(path, scene, options, checkpoint_every, frame, state)?;
+    let header = Header {
+        scene: scene.clone(),
+        options,
+        checkpoint_every,
+        frame,
+        particles: state.particles.len() as u64,
+        clock: state.clock,
+    };
+    let bytes = encode(path, &header, &state.particles)?;
     write_atomic(path, |w| w.write_all(&bytes))?;
     Ok(stored_crc(&bytes))
 }
@@ -103,26 +111,11 @@ fn stored_crc(bytes: &[u8]) -> u32 {
     })
 }
 
-/// The bytes of a checkpoint (see the module's layout); `path` only names
-/// the file in an error.
-fn encode(
-    path: &Path,
-    scene: &Scene,
-    options: OutputOptions,
-    checkpoint_every: u32,
-    frame: u32,
-    state: &SimState,
-) -> Result<Vec<u8>> {
-    let p = &state.particles;
-    let header = Header {
-        scene: scene.clone(),
-        options,
-        checkpoint_every,
-        frame,
-        particles: p.len() as u64,
-        clock: state.clock,
-    };
-    let json = serde_json::to_vec(&header).map_err(|e| Error::Checkpoint {
+/// The bytes of the checkpoint of `header` and the particles `p` (see the
+/// module's layout); `path` only names the file in an error.
+fn encode(path: &Path, header: &Header, p: &Particles) -> Result<Vec<u8>> {
+    debug_assert_eq!(header.particles, p.len() as u64);
+    let json = serde_json::to_vec(header).map_err(|e| Error::Checkpoint {
         path: path.to_path_buf(),
         message: format!("cannot encode the header: {e}"),
     })?;
