@@ -158,7 +158,7 @@ fn on_threads<T: Send + 'static>(
 }
 
 #[test]
-fn a_distributed_run_resumes_on_another_rank_count_and_on_one_process_with_the_same_frames() {
+fn a_distributed_run_resumes_on_the_same_or_another_rank_count_and_on_one_process_with_the_same_frames() {
     let dir = tempfile::tempdir().unwrap();
     let long = Scene::built_in("dam_break", &["frames=6".into()]).unwrap();
     let single = dir.path().join("single");
@@ -173,7 +173,7 @@ fn a_distributed_run_resumes_on_another_rank_count_and_on_one_process_with_the_s
         force: false,
         checkpoint_every: 1,
     };
-    for (k, resumed_on) in [3usize, 1].into_iter().enumerate() {
+    for (k, resumed_on) in [3usize, 2, 1].into_iter().enumerate() {
         let out = dir.path().join(format!("resumed{k}"));
         let (scene, o) = (short.clone(), out.clone());
         on_threads(2, move |comm| {
