@@ -158,7 +158,7 @@ fn on_threads<T: Send + 'static>(
 }
 
 #[test]
-fn a_distributed_run_resumes_on_the_same_or_another_rank_count_and_on_one_process_with_the_same_frames() {
+fn a_distributed_run_resumes_on_2_3_or_1_ranks_with_the_same_frames() {
     let dir = tempfile::tempdir().unwrap();
     let long = Scene::built_in("dam_break", &["frames=6".into()]).unwrap();
     let single = dir.path().join("single");
