@@ -1,6 +1,6 @@
 //! Consumes `scenes/spheric_test2.toml` and the experiment's traces in
 //! `tests/data/spheric_test2.csv` and produces the SPHERIC Test 2
-//! comparison: the probes sampled every millisecond (`spheric.csv`), the
+//! comparison: the probes sampled every 0.1 ms (`spheric.csv`), the
 //! figures on the terminal (H2 and H4 mean absolute errors, P1's first
 //! peak), and `spheric_test2.svg`, H2, H4 and P1 against the experiment.
 
@@ -33,8 +33,12 @@ struct Args {
     /// Simulated time (s).
     #[arg(long, default_value_t = 6.0)]
     until: f64,
-    /// Sampling interval of the probes (s).
-    #[arg(long, default_value_t = 0.001)]
+    /// Sampling interval of the probes (s). The pressure at a sensor
+    /// changes within a millisecond as the front's first particles strike
+    /// it, so the 5 ms filter needs samples far finer than that: sampled
+    /// every 1 ms or 0.5 ms, the filtered P1 peak aliases to 76 or 135 kPa
+    /// where every 0.1 ms gives 101 kPa.
+    #[arg(long, default_value_t = 0.0001)]
     every: f64,
     /// Scene overrides, as `sparsph run --set` (e.g. `spacing=0.04`).
     #[arg(long = "set")]
