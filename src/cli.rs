@@ -491,6 +491,13 @@ fn flags_given<'a>(flags: &[(&'a str, bool)]) -> Vec<&'a str> {
         .collect()
 }
 
+/// The run's name as its summary line gives it: the `.pvd`'s stem.
+fn run_name(pvd: &Path) -> String {
+    pvd.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
 fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     let pool = thread_pool(args.threads)?;
     let resuming = args.resume.is_some();
@@ -599,11 +606,7 @@ fn run_scene(args: RunArgs) -> anyhow::Result<()> {
     println!(
         "{}: {} particles{removed}, {} steps ({} neighbour searches), {} frames in {:.2} s \
          wall ({:.2} s stepping{surfacing}), {:.3e} particle-steps/s, {} threads -> {}",
-        summary
-            .pvd
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+        run_name(&summary.pvd),
         summary.initial_particles,
         summary.steps,
         summary.searches,
@@ -674,10 +677,7 @@ fn run_distributed(
             "{}: {} particles at the end, {} steps ({} neighbour searches), {} frames in {:.2} s \
              wall ({:.2} s stepping), {} ranks x {threads} threads, {:.0} bytes per step \
              exchanged in all ({:.0} by the busiest rank), {} rebalances on rank 0 -> {}",
-            s.pvd
-                .file_stem()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
+            run_name(&s.pvd),
             s.particles,
             s.steps,
             s.searches,
