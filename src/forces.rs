@@ -9,7 +9,7 @@
 //! `a_i += wp (x_i - x_j) + wv (v_i - v_j)`
 //! (`docs/course-model.md`, "Acceleration").
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
 use crate::kernel::{CourseKernel, WendlandKernel};
@@ -150,8 +150,10 @@ impl WcsphForce {
 /// Each pair's term is antisymmetric bit for bit (its operands commute), so
 /// momentum is conserved to round-off of the sums.
 ///
-/// With surface tension, each pair adds its cohesion and each wall near a
-/// particle its adhesion ([`SurfaceTension`]); mirror images add none.
+/// With surface tension, each pair adds its cohesion and its surface stress
+/// `m (S_i + S_j) . grad_i W_ij` from `stress_terms`, `S = Pi / rho^2`
+/// ([`crate::tension::stress`]), and each wall near a particle its adhesion
+/// ([`SurfaceTension`]); mirror images add none.
 ///
 /// `pressure_terms` is scratch space for `s p_i / rho_i^2`, computed once
 /// per particle before the pairs.
@@ -159,7 +161,7 @@ pub fn wcsph(
     neighbors: &NeighborLists,
     input: &ForceInput<'_>,
     force: &WcsphForce,
-    tension: Option<&SurfaceTension>,
+    tension: Option<(&SurfaceTension, &[Mat3])>,
     pressure_terms: &mut Vec<f32>,
     acceleration: &mut [Vec3],
 ) {
@@ -215,12 +217,40 @@ pub fn wcsph(
                 a += pair(xi, vi, pi_over, rho_i, xj, vj, j);
             }
         }
-        if let Some(t) = tension {
-            for &j in list {
-                a += t.pair((xi - input.position[j as usize]).as_vec3(), 1.0);
-            }
-            a += t.walls(xi);
+        if let Some((t, stress)) = tension {
+            a = capillary(a, t, stress, force, input.position, (i, list));
         }
         a
     });
+}
+
+/// `a` (m/s^2) plus the capillary acceleration of particle `i` from its
+/// neighbours `list`: each pair's cohesion and surface stress (none when
+/// `stress` is empty), then the walls' adhesion. Without the stress the
+/// sums run in the order of the pair cohesion's before the stress came, so
+/// `tension_model = "pairwise"` gives that model's results bit for bit.
+fn capillary(
+    mut a: Vec3,
+    tension: &SurfaceTension,
+    stress: &[Mat3],
+    force: &WcsphForce,
+    position: &[DVec3],
+    (i, list): (usize, &[u32]),
+) -> Vec3 {
+    let kernel = &force.kernel;
+    let xi = position[i];
+    let si = stress.get(i).copied();
+    for &j in list {
+        let j = j as usize;
+        let d = (xi - position[j]).as_vec3();
+        let r2 = d.length_squared();
+        if r2 == 0.0 || r2 >= kernel.radius_squared {
+            continue;
+        }
+        a += tension.cohesion(d);
+        if let Some(si) = si {
+            a += (force.mass * kernel.gradient_factor(r2.sqrt())) * ((si + stress[j]) * d);
+        }
+    }
+    a + tension.walls(xi)
 }

@@ -12,7 +12,7 @@
 //! a rank's own particles meets the same neighbours, in the same order, as
 //! in one process.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Mat3, Vec3};
 
 use crate::hash::CellGeometry;
 use crate::particles::Particles;
@@ -41,6 +41,9 @@ pub trait Peers {
 
     /// Overwrites the copies' densities with their owners'.
     fn share_density(&mut self, density: &mut [f32]);
+
+    /// Overwrites the copies' surface stress terms with their owners'.
+    fn share_stress(&mut self, stress: &mut [Mat3]);
 
     /// Overwrites the copies' accelerations with their owners'.
     fn share_acceleration(&mut self, acceleration: &mut [Vec3]);
@@ -76,6 +79,8 @@ impl Peers for Alone {
     fn index(&mut self, _: &Particles) {}
 
     fn share_density(&mut self, _: &mut [f32]) {}
+
+    fn share_stress(&mut self, _: &mut [Mat3]) {}
 
     fn share_acceleration(&mut self, _: &mut [Vec3]) {}
 

@@ -2,7 +2,7 @@
 //! runs the pipeline stages in data-flow order, and the frame accessors give
 //! what the output stage writes.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
 use crate::density;
@@ -19,7 +19,7 @@ use crate::peers::{Alone, Peers};
 use crate::scene::{Model, Plane, Scene, Tension, TimeStep, gravity_ramp_factor};
 use crate::solids::boundary::{Boundary, BoundaryForce, BoundaryKernel, MirrorPlane};
 use crate::sources::{Emitter, Sink};
-use crate::tension::SurfaceTension;
+use crate::tension::{SurfaceTension, stress};
 
 /// The largest `|v|` of `vectors`, 0 for none.
 fn max_norm(vectors: &[Vec3]) -> f32 {
@@ -302,6 +302,8 @@ pub struct Simulation {
     next_id: u32,
     escaped: Vec<bool>,
     pressure_terms: Vec<f32>,
+    /// Scratch for the surface stress terms `Pi_i / rho_i^2`.
+    stress_terms: Vec<Mat3>,
     /// The scene's surface tension and the walls' adhesion, and the
     /// cohesion they give at the current mass (`wcsph`).
     tension_settings: Tension,
@@ -479,6 +481,7 @@ impl Simulation {
             next_id: 0,
             escaped: Vec::new(),
             pressure_terms: Vec::new(),
+            stress_terms: Vec::new(),
             tension_settings: scene.tension.clone(),
             tension: None,
             counting: false,
@@ -511,10 +514,11 @@ impl Simulation {
             .map(|&p| (p, t.wall_adhesion[2 * p.axis + usize::from(p.inward < 0.0)]))
             .collect();
         self.tension = SurfaceTension::new(
-            t.surface_tension,
+            (t.surface_tension, t.model),
             f.rest_density as f64,
             mass as f64,
             f.kernel.support_radius as f64,
+            self.spacing,
             &walls,
         );
     }
@@ -605,7 +609,7 @@ impl Simulation {
         }
         self.skin.served += 1;
         let mut clock = std::time::Instant::now();
-        self.compute_forces();
+        self.compute_forces(peers);
         self.drive_inflow();
         peers.share_acceleration(&mut self.particles.acceleration);
         lap(&mut clock, &mut self.times.forces);
@@ -767,9 +771,10 @@ impl Simulation {
         self.times.density += clock.elapsed().as_secs_f64();
     }
 
-    fn compute_forces(&mut self) {
+    fn compute_forces(&mut self, peers: &mut impl Peers) {
         let ramp = gravity_ramp_factor(self.time, self.gravity_ramp);
         self.physics.set_gravity((self.gravity * ramp).as_vec3());
+        self.compute_stress(peers);
         let p = &mut self.particles;
         let input = ForceInput {
             position: &p.position,
@@ -782,7 +787,7 @@ impl Simulation {
                 &self.neighbors,
                 &input,
                 f,
-                self.tension.as_ref(),
+                self.tension.as_ref().map(|t| (t, &self.stress_terms[..])),
                 &mut self.pressure_terms,
                 &mut p.acceleration,
             ),
@@ -801,6 +806,28 @@ impl Simulation {
                 boundary.add_adhesion(&p.position, t, &mut p.acceleration);
             }
         }
+    }
+
+    /// With surface tension: every particle's surface stress term, the
+    /// copies' from their owners.
+    fn compute_stress(&mut self, peers: &mut impl Peers) {
+        let (Some(t), Physics::Wcsph(f)) = (&self.tension, &self.physics) else {
+            return;
+        };
+        let Some(sigma) = t.stress_coefficient() else {
+            return;
+        };
+        let p = &self.particles;
+        stress::terms(
+            &self.neighbors,
+            &p.position,
+            &p.density,
+            f.mass,
+            &f.kernel,
+            sigma,
+            &mut self.stress_terms,
+        );
+        peers.share_stress(&mut self.stress_terms);
     }
 
     /// Stage 6: the leapfrog and the walls; returns how many particles
@@ -1110,6 +1137,7 @@ impl Simulation {
             + self.neighbors.allocated_bytes()
             + self.escaped.capacity() * size_of::<bool>()
             + self.pressure_terms.capacity() * size_of::<f32>()
+            + self.stress_terms.capacity() * size_of::<Mat3>()
             + self.skin.searched_at.capacity() * size_of::<DVec3>()
             + self.boundary.as_ref().map_or(0, Boundary::allocated_bytes)
             + self.physics.allocated_bytes()

@@ -10,7 +10,7 @@
 //! in the part of the stencil the particle searches. No rank talks to a
 //! rank outside its stencils but through the counts of the exchange.
 
-use glam::{DVec3, I64Vec3, Vec3};
+use glam::{DVec3, I64Vec3, Mat3, Vec3};
 use hashbrown::{HashMap, HashSet};
 use rayon::prelude::*;
 
@@ -468,6 +468,10 @@ impl<C: Comm> Peers for Rank<C> {
 
     fn share_density(&mut self, density: &mut [f32]) {
         self.refresh(density);
+    }
+
+    fn share_stress(&mut self, stress: &mut [Mat3]) {
+        self.refresh(stress);
     }
 
     fn share_acceleration(&mut self, acceleration: &mut [Vec3]) {

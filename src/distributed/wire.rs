@@ -2,7 +2,7 @@
 //! bytes that carry them to another rank, and back: little-endian, each
 //! value as its bits, so a copy is the particle exactly.
 
-use glam::{DVec3, I64Vec3, Vec3};
+use glam::{DVec3, I64Vec3, Mat3, Vec3};
 
 use crate::particles::Particles;
 
@@ -40,6 +40,16 @@ impl Wire for Vec3 {
     }
     fn get(bytes: &[u8]) -> Self {
         Vec3::from_array(std::array::from_fn(|a| f32::get(&bytes[4 * a..])))
+    }
+}
+
+impl Wire for Mat3 {
+    const BYTES: usize = 36;
+    fn put(self, out: &mut Vec<u8>) {
+        self.to_cols_array().into_iter().for_each(|v| v.put(out));
+    }
+    fn get(bytes: &[u8]) -> Self {
+        Mat3::from_cols_array(&std::array::from_fn(|a| f32::get(&bytes[4 * a..])))
     }
 }
 

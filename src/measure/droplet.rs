@@ -5,7 +5,7 @@
 
 use glam::{DMat3, DVec3};
 
-use crate::scene::Scene;
+use crate::scene::{Scene, TensionModel};
 use crate::sim::Simulation;
 
 /// Water's surface tension (N/m) and density (kg/m^3), the validation's fluid.
@@ -14,7 +14,8 @@ pub const WATER_SIGMA: f64 = 0.0728;
 pub const WATER_RHO: f64 = 1000.0;
 
 /// A `wcsph` scene of water with surface tension in a box of half-width
-/// `half` (m) around the origin: `top` holds further top-level keys
+/// `half` (m) around the origin, its surface tension carried as `model`
+/// says: `top` holds further top-level keys
 /// (gravity), `domain` the `[domain]` keys besides its corners (walls,
 /// adhesion), `body` the `[[body]]` tables. The speed of sound is ten times
 /// that of a pressure wave of the cohesion's bulk pressure (about
@@ -24,6 +25,7 @@ pub const WATER_RHO: f64 = 1000.0;
 /// drop; an oscillation needs a small one (its kinematic viscosity is about
 /// `alpha c0 h / 8`).
 pub fn drop_scene(
+    model: TensionModel,
     spacing: f64,
     half: f64,
     alpha: f64,
@@ -41,6 +43,7 @@ dt = "auto"
 c0 = {c0}
 alpha = {alpha}
 surface_tension = {WATER_SIGMA}
+tension_model = "{model}"
 {top}
 [domain]
 min = [{lo}, {lo}, {lo}]
@@ -49,6 +52,10 @@ max = [{half}, {half}, {half}]
 {body}
 "#,
         lo = -half,
+        model = match model {
+            TensionModel::Stress => "stress",
+            TensionModel::Pairwise => "pairwise",
+        },
     );
     // The only varying parts are numbers this module writes.
     Scene::parse(&text, "droplet validation", "droplet", &[]).expect("a valid drop scene")
@@ -70,9 +77,14 @@ const OPEN: &str = "walls = \"open\"";
 /// A drop of `radius` (m) at `spacing` and viscosity `alpha`, at rest
 /// without gravity in an open box three radii wide: the simulation, its
 /// particle count and the radius of the sphere of its volume (m).
-fn free_drop(radius: f64, spacing: f64, alpha: f64) -> (Simulation, usize, f64) {
+fn free_drop(
+    model: TensionModel,
+    radius: f64,
+    spacing: f64,
+    alpha: f64,
+) -> (Simulation, usize, f64) {
     let body = sphere(DVec3::ZERO, radius);
-    let scene = drop_scene(spacing, 3.0 * radius, alpha, ZERO_G, OPEN, &body);
+    let scene = drop_scene(model, spacing, 3.0 * radius, alpha, ZERO_G, OPEN, &body);
     let sim = Simulation::new(&scene);
     let n = sim.particles().len();
     let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
@@ -127,8 +139,8 @@ pub struct Laplace {
 /// A drop of `radius` (m) at `spacing`, at rest without gravity, relaxed
 /// for `settle` capillary times: the pressure inside it within half its
 /// radius, averaged over the last third of the run, against `2 sigma / R`.
-pub fn laplace(radius: f64, spacing: f64, settle: f64) -> Laplace {
-    let (mut sim, n, r) = free_drop(radius, spacing, 0.5);
+pub fn laplace(model: TensionModel, radius: f64, spacing: f64, settle: f64) -> Laplace {
+    let (mut sim, n, r) = free_drop(model, radius, spacing, 0.5);
     let until = settle * capillary_time(r);
     let cohesion = sim.tension().map_or(0.0, |t| t.cohesion_pressure());
     let core = late_mean(&mut sim, until, 30, |sim| {
@@ -247,6 +259,8 @@ pub struct Oscillation {
     /// The mean period between the measured zero crossings of the mode-2
     /// moment `<z^2> - (<x^2> + <y^2>) / 2` (s); NaN with fewer than two.
     pub measured: f64,
+    /// How many times the mode-2 moment crossed zero.
+    pub crossings: usize,
     /// The largest relative deformation reached, `(a_max - a_min) / R`.
     pub amplitude: f64,
 }
@@ -255,8 +269,14 @@ pub struct Oscillation {
 /// `v = A (-x, -y, 2 z)`, `A = epsilon omega / 2` (a surface displacement
 /// of `epsilon P2` at Rayleigh's frequency `omega`), followed for
 /// `periods` of Rayleigh's period.
-pub fn rayleigh(radius: f64, spacing: f64, epsilon: f64, periods: f64) -> Oscillation {
-    let (mut sim, n, r) = free_drop(radius, spacing, 0.02);
+pub fn rayleigh(
+    model: TensionModel,
+    radius: f64,
+    spacing: f64,
+    epsilon: f64,
+    periods: f64,
+) -> Oscillation {
+    let (mut sim, n, r) = free_drop(model, radius, spacing, 0.02);
     let expected =
         2.0 * std::f64::consts::PI * (WATER_RHO * r.powi(3) / (8.0 * WATER_SIGMA)).sqrt();
     let a = epsilon * (2.0 * std::f64::consts::PI / expected) / 2.0;
@@ -280,24 +300,30 @@ pub fn rayleigh(radius: f64, spacing: f64, epsilon: f64, periods: f64) -> Oscill
         let (radii, _) = principal_radii(pos);
         extent = (extent.0.min(radii[0]), extent.1.max(radii[2]));
     }
+    let crossings = zero_crossings(&moment);
     Oscillation {
         particles: n,
         radius: r,
         expected,
-        measured: crossing_period(&moment),
+        measured: crossing_period(&crossings),
+        crossings: crossings.len(),
         amplitude: (extent.1 - extent.0) / r,
     }
 }
 
-/// Twice the mean interval between the zero crossings of `series` (time,
-/// value), each crossing found by linear interpolation; NaN with fewer
-/// than two crossings.
-fn crossing_period(series: &[(f64, f64)]) -> f64 {
-    let crossings: Vec<f64> = series
+/// The times the value of `series` (time, value) crosses zero, each found
+/// by linear interpolation.
+fn zero_crossings(series: &[(f64, f64)]) -> Vec<f64> {
+    series
         .windows(2)
         .filter(|w| (w[0].1 < 0.0) != (w[1].1 < 0.0) && w[0].1 != 0.0)
         .map(|w| w[0].0 + (w[1].0 - w[0].0) * w[0].1 / (w[0].1 - w[1].1))
-        .collect();
+        .collect()
+}
+
+/// Twice the mean interval between `crossings` (s); NaN with fewer than
+/// two.
+fn crossing_period(crossings: &[f64]) -> f64 {
     if crossings.len() < 2 {
         return f64::NAN;
     }
@@ -359,13 +385,13 @@ pub struct Relaxation {
 
 /// A cube of `side` (m) at `spacing` without gravity, followed for `times`
 /// capillary times of the equal-volume sphere.
-pub fn relax_cube(side: f64, spacing: f64, times: f64) -> Relaxation {
+pub fn relax_cube(model: TensionModel, side: f64, spacing: f64, times: f64) -> Relaxation {
     let h = 0.5 * side;
     let body = format!(
         "[[body]]\nshape = \"box\"\nmin = [{}, {}, {}]\nmax = [{h}, {h}, {h}]",
         -h, -h, -h
     );
-    let scene = drop_scene(spacing, 2.0 * side, 0.5, ZERO_G, OPEN, &body);
+    let scene = drop_scene(model, spacing, 2.0 * side, 0.5, ZERO_G, OPEN, &body);
     let mut sim = Simulation::new(&scene);
     let n = sim.particles().len();
     let start = extent_ratio(&sim.particles().position);
@@ -409,7 +435,13 @@ pub struct Wetting {
 /// (`y = -3 radius`) of `adhesion`, with a weak gravity of 0.5 m/s^2 (Bond
 /// number `rho g R^2 / sigma` of 0.1 at 4 mm) that brings it down, then
 /// left for `times` capillary times.
-pub fn wetting(radius: f64, spacing: f64, adhesion: f64, times: f64) -> Wetting {
+pub fn wetting(
+    model: TensionModel,
+    radius: f64,
+    spacing: f64,
+    adhesion: f64,
+    times: f64,
+) -> Wetting {
     let half = 3.0 * radius;
     let floor = -half;
     let center = DVec3::new(0.0, floor + radius + 2.0 * spacing, 0.0);
@@ -417,6 +449,7 @@ pub fn wetting(radius: f64, spacing: f64, adhesion: f64, times: f64) -> Wetting 
         "walls = {{ default = \"open\", y_min = \"reflect\" }}\nadhesion = {{ y_min = {adhesion} }}"
     );
     let scene = drop_scene(
+        model,
         spacing,
         half,
         0.5,

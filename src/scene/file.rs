@@ -28,6 +28,7 @@ pub struct SceneFile {
     pub c0: Option<S<f64>>,
     pub alpha: Option<S<f64>>,
     pub surface_tension: Option<S<f64>>,
+    pub tension_model: Option<S<TensionModelName>>,
     pub mass: Option<S<f64>>,
     pub gravity: Option<S<[f64; 3]>>,
     pub gravity_ramp: Option<S<f64>>,
@@ -102,6 +103,16 @@ pub enum ModelName {
     Course,
     /// Standard weakly compressible SPH.
     Wcsph,
+}
+
+/// Which forces carry the surface tension ([`crate::tension`]).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TensionModelName {
+    /// The surface stress with a share of pair cohesion.
+    Stress,
+    /// The pair cohesion alone.
+    Pairwise,
 }
 
 /// How lattice coordinates are generated.

@@ -30,7 +30,7 @@ use crate::sources::{Emitter, Sink};
 use file::{S, SceneFile, ShapeName};
 pub use fill::InitialState;
 pub use output::{Compression, Encoding, Output, PointArray};
-pub use tension::Tension;
+pub use tension::{Tension, TensionModel};
 use validate::Validator;
 
 /// The scene that `sparsph run` runs when given none: the course dam break.

@@ -1,11 +1,11 @@
-//! Consumes a scene file's `surface_tension`, `domain.adhesion` and the
-//! validated solids and produces the scene's [`Tension`]: surface tension
-//! only with `wcsph`, adhesion only with surface tension and only on
-//! reflecting sides.
+//! Consumes a scene file's `surface_tension`, `tension_model`,
+//! `domain.adhesion` and the validated solids and produces the scene's
+//! [`Tension`]: surface tension only with `wcsph`, a model and adhesion only
+//! with surface tension, adhesion only on reflecting sides.
 
 use std::ops::Range;
 
-use super::file::S;
+use super::file::{S, TensionModelName};
 use super::validate::{SIDES, Validator};
 use super::{Domain, Model, Num, TimeStep, Wall};
 use crate::error::SceneError;
@@ -20,6 +20,22 @@ pub struct Tension {
     /// pull of the wall over the fluid's own cohesion; the mean-field
     /// contact angle is `acos(2 a - 1)`.
     pub wall_adhesion: [f64; 6],
+    /// Which forces carry `sigma`.
+    #[serde(default)]
+    pub model: TensionModel,
+}
+
+/// Which forces carry the surface tension ([`crate::tension`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum TensionModel {
+    /// The continuum surface stress, with [`crate::tension::COHESION_SHARE`]
+    /// of `sigma` as a pair cohesion that holds the outermost particles: a
+    /// drop behaves like a liquid.
+    #[default]
+    Stress,
+    /// The pair cohesion alone: Laplace's pressure to a few per cent, but
+    /// the drop is stiff like a solid.
+    Pairwise,
 }
 
 impl Validator<'_> {
@@ -28,7 +44,7 @@ impl Validator<'_> {
     pub(super) fn tension(
         &self,
         model: Model,
-        surface_tension: Option<S<f64>>,
+        (surface_tension, tension_model): (Option<S<f64>>, Option<S<TensionModelName>>),
         adhesion: Option<S<toml::Value>>,
         (domain, solids): (&Domain, &[Solid]),
         (rho0, h, time_step): (f64, f64, TimeStep),
@@ -62,6 +78,30 @@ impl Validator<'_> {
         Ok(Tension {
             surface_tension: sigma,
             wall_adhesion,
+            model: self.tension_model(tension_model, sigma)?,
+        })
+    }
+
+    /// `tension_model`: `"stress"` (the default) or `"pairwise"`, only with
+    /// surface tension.
+    fn tension_model(
+        &self,
+        name: Option<S<TensionModelName>>,
+        sigma: f64,
+    ) -> Result<TensionModel, SceneError> {
+        let Some(name) = name else {
+            return Ok(TensionModel::default());
+        };
+        if sigma == 0.0 {
+            return Err(self.error(
+                name.span(),
+                "`tension_model` chooses how surface tension acts, so it needs                  `surface_tension` > 0 (N/m; water 0.0728)"
+                    .into(),
+            ));
+        }
+        Ok(match name.into_inner() {
+            TensionModelName::Stress => TensionModel::Stress,
+            TensionModelName::Pairwise => TensionModel::Pairwise,
         })
     }
 

@@ -164,7 +164,7 @@ impl Validator<'_> {
         let solids = self.solids(f.solid, &domain)?;
         let tension = self.tension(
             model,
-            f.surface_tension,
+            (f.surface_tension, f.tension_model),
             adhesion,
             (&domain, &solids),
             (rho0, h, time_step),

@@ -537,7 +537,7 @@ impl Boundary {
     }
 
     /// Adds the adhesion of the solids that have one
-    /// ([`SurfaceTension::pair`] weighted by the fluid particles a sample's
+    /// ([`SurfaceTension::adhesion`] weighted by the fluid particles a sample's
     /// volume holds and its solid's adhesion).
     pub fn add_adhesion(
         &self,
@@ -556,7 +556,7 @@ impl Boundary {
                     let b = b as usize;
                     let adhesion = self.adhesion[(self.solid[b] & !IMAGE) as usize];
                     let weight = adhesion * tension.sample_weight(self.volume[b]);
-                    a += tension.pair((fluid[i] - self.position[b]).as_vec3(), weight);
+                    a += tension.adhesion((fluid[i] - self.position[b]).as_vec3(), weight);
                 }
                 Some(a)
             },

@@ -1,40 +1,58 @@
 //! Consumes a scene's surface tension and adhesion coefficients and produces
-//! the `wcsph` model's pairwise cohesion between fluid particles, the
-//! adhesion of the domain's reflecting walls and of the solids' boundary
-//! samples, and the capillary bound on the time step.
+//! the `wcsph` model's capillary forces between fluid particles (a pair
+//! cohesion and a surface stress), the adhesion of the domain's reflecting
+//! walls and of the solids' boundary samples, and the capillary bound on
+//! the time step.
 //!
-//! The model is the pairwise force of Tartakovsky & Meakin (2005, Phys.
-//! Rev. E 72:026301; Tartakovsky & Panchenko 2016, J. Comput. Phys.
-//! 305:1119): two particles at distance `r < H` push apart with
-//! `F_ij = s f(r / H) (x_i - x_j) / r`, `f(q) = cos(3 pi q / 2)`, repulsive
-//! below `H / 3` and attractive beyond. It is antisymmetric pair by pair, so
-//! it changes the total momentum only by the rounding of the sums. Its
-//! strength `s` follows from the coefficient `sigma` (N/m) through the
-//! Kirkwood–Buff integral of a pair force over two half-spaces of particle
-//! number density `n` (Rowlinson & Widom 1982, eq. 4.16 with a uniform pair
-//! distribution): `sigma = (pi n^2 / 8) s H^5 I4`, `I4 = int_0^1 q^4 (-f(q)) dq`.
+//! The fluid's `sigma` is carried by two forces (`tension_model =
+//! "stress"`, the default; `"pairwise"` keeps the pair force alone):
+//! - 15 % ([`COHESION_SHARE`]) by the pairwise force of Tartakovsky &
+//!   Meakin (2005, Phys. Rev. E 72:026301; Tartakovsky & Panchenko 2016,
+//!   J. Comput. Phys. 305:1119): two particles at distance `r < H` push
+//!   apart with `F_ij = s f(r / H) (x_i - x_j) / r`, `f(q) = cos(3 pi q / 2)`,
+//!   repulsive below `H / 3` and attractive beyond. Its strength `s`
+//!   follows from its share of `sigma` through the Kirkwood–Buff integral
+//!   of a pair force over two half-spaces of particle number density `n`
+//!   (Rowlinson & Widom 1982, eq. 4.16 with a uniform pair distribution):
+//!   `sigma = (pi n^2 / 8) s H^5 I4`, `I4 = int_0^1 q^4 (-f(q)) dq`. It is
+//!   what holds the outermost particles to the drop;
+//! - the rest by the continuum surface stress ([`stress`]), which acts only
+//!   where the colour changes, so it gives the drop no shear stiffness.
+//!
+//! Alone, the pair force makes a drop an elastic solid (on the fill's
+//! lattice it has the stiffness of a crystal of its pair potential): a cube
+//! does not round and a deformed drop does not oscillate. Alone, the stress
+//! lets the outermost particles drift off, as nothing pulls a particle that
+//! stands out back along the normal. Figures in ARCHITECTURE.md, "Surface
+//! tension". Both are antisymmetric pair by pair, so they change the total
+//! momentum only by the rounding of the sums.
 //!
 //! A reflecting wall with adhesion `a` acts like a half-space of particles
-//! of the fluid's number density whose pair force is `a` times the fluid's:
-//! the force on a particle `z` from it, integrated over the half-space, is
-//! `(4 pi / (3 pi / 2)) a s n H^3 G(z / H)` along the wall's normal
-//! ([`wall_profile`]), and by Young and Dupré the mean-field contact angle
-//! is `cos(theta) = 2 a - 1` (work of adhesion `2 a sigma`): `a = 1`
-//! wets completely, `a = 0.5` gives 90 degrees, `a = 0` no adhesion (the
-//! wall still holds the fluid by its mirror images, [`crate::forces`]).
-//! A solid's adhesion acts from its boundary samples, each the particles of
-//! its volume; that single layer is not a half-space, so the angle on a
-//! solid grows with `a` but no angle is claimed for it.
-//!
-//! Known limit: on the fill's lattice the pair force also gives a drop an
-//! elastic shear stiffness, as a pair potential gives a crystal. Laplace's
-//! pressure and the momentum come out right, but a cube does not round into
-//! a sphere and a deformed drop does not oscillate at Rayleigh's period
-//! (figures in ARCHITECTURE.md, "Surface tension").
+//! of the fluid's number density whose pair force is `a` times the whole
+//! `sigma`'s pair force: the force on a particle `z` from it, integrated
+//! over the half-space, is `(4 pi / (3 pi / 2)) a s n H^3 G(z / H)` along the
+//! wall's normal ([`wall_profile`]), its work of adhesion is `2 a sigma`,
+//! and by Young and Dupré the mean-field contact angle is
+//! `cos(theta) = 2 a - 1`: `a = 1` wets completely, `a = 0.5` gives 90
+//! degrees, `a = 0` no adhesion (the wall still holds the fluid by its
+//! mirror images, [`crate::forces`]). A solid's adhesion acts from its
+//! boundary samples, each the particles of its volume; that single layer
+//! is not a half-space, so the angle on a solid grows with `a` but no angle
+//! is claimed for it.
 
 use glam::{DVec3, Vec3};
 
-use crate::scene::Plane;
+use crate::kernel::WendlandKernel;
+use crate::scene::{Plane, TensionModel};
+
+pub mod stress;
+
+/// The share of `sigma` the pair cohesion carries in the `stress` model;
+/// the surface stress carries the rest. Of the shares 0.05, 0.1, 0.15 and 0.2 tried, the one
+/// whose cube rounds furthest without losing a particle; above it the pair
+/// force's stiffness takes over again, below it the drop comes apart
+/// (ARCHITECTURE.md, "Surface tension").
+pub const COHESION_SHARE: f64 = 0.15;
 
 /// `k = 3 pi / 2`: `f(q) = cos(k q)`.
 const K: f64 = 1.5 * std::f64::consts::PI;
@@ -114,10 +132,17 @@ struct WallAdhesion {
 pub struct SurfaceTension {
     /// `sigma` (N/m).
     pub coefficient: f64,
-    /// `s` (N): a pair's force at `f = 1`.
+    /// `s` (N): the cohesion's pair force at `f = 1`, for its share of
+    /// `sigma`.
     strength: f64,
-    /// `s / m` (m/s^2): a pair's acceleration at `f = 1`.
+    /// `s / m` (m/s^2): the cohesion's pair acceleration at `f = 1`.
     pair: f32,
+    /// The pair acceleration at `f = 1` of the whole `sigma`
+    /// (`pair / COHESION_SHARE`), the unit of adhesion.
+    adhesion: f32,
+    /// The surface stress's coefficient (N/m): the rest of `sigma` over
+    /// the lattice's [`stress::free_surface_integral`].
+    stress: f32,
     /// `n`, the fluid's particle number density (1/m^3).
     number_density: f64,
     support: f32,
@@ -127,35 +152,44 @@ pub struct SurfaceTension {
 }
 
 impl SurfaceTension {
-    /// The cohesion of coefficient `sigma` (N/m) for particles of `mass`
-    /// (kg) at rest density `rest_density` (kg/m^3) and support radius
-    /// `support` (m), with adhesion `a` on each of `walls`; `None` when
+    /// The surface tension of coefficient `sigma` (N/m) carried as `model`
+    /// says, for particles of `mass` (kg) at rest density `rest_density`
+    /// (kg/m^3) filled at `spacing` (m), with the kernel of support radius
+    /// `support` (m) and adhesion `a` on each of `walls`; `None` when
     /// `sigma` is 0.
     pub fn new(
-        sigma: f64,
+        (sigma, model): (f64, TensionModel),
         rest_density: f64,
         mass: f64,
         support: f64,
+        spacing: f64,
         walls: &[(Plane, f64)],
     ) -> Option<Self> {
         if sigma <= 0.0 {
             return None;
         }
         let n = rest_density / mass;
-        let s = 8.0 * sigma / (std::f64::consts::PI * n * n * support.powi(5) * moment_i4());
-        let pair = s / mass;
+        let whole = 8.0 * sigma / (std::f64::consts::PI * n * n * support.powi(5) * moment_i4());
+        let adhesion = whole / mass;
         let walls = walls
             .iter()
             .filter(|(_, a)| *a > 0.0)
             .map(|&(plane, a)| WallAdhesion {
                 plane,
-                scale: (4.0 / 3.0 * a * pair * n * support.powi(3)) as f32,
+                scale: (4.0 / 3.0 * a * adhesion * n * support.powi(3)) as f32,
             })
             .collect();
+        let share = match model {
+            TensionModel::Stress => COHESION_SHARE,
+            TensionModel::Pairwise => 1.0,
+        };
+        let layer = stress::free_surface_integral(&WendlandKernel::new(support as f32), spacing);
         Some(SurfaceTension {
             coefficient: sigma,
-            strength: s,
-            pair: pair as f32,
+            strength: share * whole,
+            pair: (share * adhesion) as f32,
+            adhesion: adhesion as f32,
+            stress: ((1.0 - share) * sigma / layer) as f32,
             number_density: n,
             support: support as f32,
             inverse_support: (1.0 / support) as f32,
@@ -164,22 +198,43 @@ impl SurfaceTension {
         })
     }
 
-    /// The acceleration (m/s^2) of a particle from a partner at offset `d`
-    /// (`x_i - x_j`) with `weight` times the fluid's pair force; zero at
-    /// `r = 0` and beyond `H`. `pair(-d) == -pair(d)` bit for bit.
+    /// The cohesion's acceleration (m/s^2) of a particle from a partner at
+    /// offset `d` (`x_i - x_j`); zero at `r = 0` and beyond `H`.
+    /// `cohesion(-d) == -cohesion(d)` bit for bit.
     #[inline]
-    pub fn pair(&self, d: Vec3, weight: f32) -> Vec3 {
+    pub fn cohesion(&self, d: Vec3) -> Vec3 {
+        self.pair_force(d, self.pair)
+    }
+
+    /// The adhesion's acceleration (m/s^2) of a particle from a solid's
+    /// sample at offset `d` (`x_i - x_b`) that weighs `weight` times a
+    /// fluid particle's pair force of the whole `sigma`.
+    #[inline]
+    pub fn adhesion(&self, d: Vec3, weight: f32) -> Vec3 {
+        self.pair_force(d, weight * self.adhesion)
+    }
+
+    /// The pair force of Tartakovsky & Meakin of acceleration `scale` at
+    /// `f = 1`.
+    #[inline]
+    fn pair_force(&self, d: Vec3, scale: f32) -> Vec3 {
         let r2 = d.length_squared();
         if r2 == 0.0 || r2 >= self.radius_squared {
             return Vec3::ZERO;
         }
         let r = r2.sqrt();
         let f = profile(r * self.inverse_support);
-        (weight * self.pair * f / r) * d
+        (scale * f / r) * d
+    }
+
+    /// The surface stress's coefficient (N/m), for [`stress::terms`];
+    /// `None` for the pair cohesion alone.
+    pub fn stress_coefficient(&self) -> Option<f32> {
+        (self.stress > 0.0).then_some(self.stress)
     }
 
     /// The particles a boundary sample of volume `volume` (m^3) stands for:
-    /// the weight of its [`SurfaceTension::pair`].
+    /// the weight of its [`SurfaceTension::adhesion`].
     pub fn sample_weight(&self, volume: f32) -> f32 {
         (self.number_density * volume as f64) as f32
     }
@@ -200,7 +255,8 @@ impl SurfaceTension {
 
     /// The pressure (Pa) with which the cohesion squeezes the bulk of the
     /// fluid, the virial of its pairs over a uniform fluid (Irving &
-    /// Kirkwood 1950): `P_c = (2 pi n^2 / 3) s H^4 I3`. The fluid under a
+    /// Kirkwood 1950): `P_c = (2 pi n^2 / 3) s H^4 I3` (the surface stress
+    /// adds none: it is zero in the bulk). The fluid under a
     /// flat free surface holds this pressure in its equation of state, so a
     /// pressure relative to the free surface (Laplace's jump) is the equation
     /// of state's pressure minus `P_c`.
@@ -270,10 +326,18 @@ mod tests {
 
     #[test]
     fn the_pair_force_is_antisymmetric_bit_for_bit() {
-        let t = SurfaceTension::new(0.0728, 1000.0, 1e-6, 0.002, &[]).unwrap();
+        let t = SurfaceTension::new(
+            (0.0728, TensionModel::Stress),
+            1000.0,
+            1e-6,
+            0.002,
+            0.001,
+            &[],
+        )
+        .unwrap();
         let d = Vec3::new(3.1e-4, -7.7e-4, 1.3e-4);
-        assert_eq!(t.pair(d, 1.0), -t.pair(-d, 1.0));
-        assert_eq!(t.pair(Vec3::ZERO, 1.0), Vec3::ZERO);
-        assert_eq!(t.pair(Vec3::new(0.002, 0.0, 0.0), 1.0), Vec3::ZERO);
+        assert_eq!(t.cohesion(d), -t.cohesion(-d));
+        assert_eq!(t.cohesion(Vec3::ZERO), Vec3::ZERO);
+        assert_eq!(t.cohesion(Vec3::new(0.002, 0.0, 0.0)), Vec3::ZERO);
     }
 }

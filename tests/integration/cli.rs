@@ -663,4 +663,12 @@ fn bad_surface_tension_and_adhesion_are_refused_naming_key_and_rule() {
     assert_scene_refused(&solid, &["`adhesion`", "[0, 1]"], Some("adhesion = 1.5"));
     let fast = good_wcsph("surface_tension = 100.0", "").replacen("dt = 1e-4", "dt = 1e-2", 1);
     assert_scene_refused(&fast, &["`dt`", "capillary"], Some("surface_tension"));
+    let idle = good_wcsph("tension_model = \"pairwise\"", "");
+    assert_scene_refused(
+        &idle,
+        &["`tension_model`", "`surface_tension` > 0"],
+        Some("tension_model"),
+    );
+    let unknown = good_wcsph("surface_tension = 0.0728\ntension_model = \"csf\"", "");
+    assert_scene_refused(&unknown, &["stress", "pairwise"], Some("tension_model"));
 }

@@ -49,8 +49,8 @@ fn main() {
          # their lowest points 0.3 to 3 cm above a reflecting floor, falling at 1.5 to 4 m/s;\n\
          # the top and the sides are open. At h = {} m the {} m domain is {:.0} cells of 2h\n\
          # across, beyond the 2^21 - 2 of 64-bit keys: it runs on 128-bit keys. Water's surface\n\
-         # tension 0.0728 N/m holds the drops together (its bulk pressure, about 850 Pa at this\n\
-         # spacing, compresses them by 0.14 % at c0 = 25 m/s).\n\
+         # tension 0.0728 N/m holds the drops together (its cohesion's bulk pressure, about 130 Pa at this\n\
+         # spacing, compresses them by 0.02 % at c0 = 25 m/s).\n\
          # Written by `cargo run -p sparsph-tools --bin drizzle-scene -- --seed {} --drops {} \
          --area {} --margin {} --diameter {} {} --h {} --c0 {}`.",
         args.drops,

@@ -14,6 +14,7 @@ use clap::Parser;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use sparsph::measure::droplet::{self, Laplace, Oscillation, Relaxation, Wetting};
+use sparsph::scene::TensionModel;
 
 /// Validate the `wcsph` surface tension against analytic results.
 #[derive(Parser)]
@@ -31,6 +32,27 @@ struct Args {
     /// Radius of the smaller Laplace drop, in spacings (the other is twice it).
     #[arg(long, default_value_t = 8.0)]
     radius: f64,
+    /// The scene's `tension_model`.
+    #[arg(long, value_enum, default_value_t = Model::Stress)]
+    model: Model,
+}
+
+/// The scene's `tension_model`, as a command-line value.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Model {
+    /// The surface stress with a share of pair cohesion (the default).
+    Stress,
+    /// The pair cohesion alone.
+    Pairwise,
+}
+
+impl From<Model> for TensionModel {
+    fn from(m: Model) -> Self {
+        match m {
+            Model::Stress => TensionModel::Stress,
+            Model::Pairwise => TensionModel::Pairwise,
+        }
+    }
 }
 
 /// The floor adhesions the wetting drops rest on.
@@ -75,7 +97,7 @@ fn run_laplace(args: &Args) -> Vec<(f64, Laplace)> {
     let mut out = Vec::new();
     for r in [args.radius, 2.0 * args.radius] {
         eprintln!("Laplace, R = {r} spacings");
-        let l = droplet::laplace(r * s, s, 8.0);
+        let l = droplet::laplace(args.model.into(), r * s, s, 8.0);
         println!(
             "Laplace R = {r:>4} spacings ({:>6} particles): 2 sigma / R = {:.3} Pa, measured {:.3} Pa \
              (core {:.1} minus P_c {:.1}), ratio {:.3}",
@@ -95,7 +117,7 @@ fn run_laplace(args: &Args) -> Vec<(f64, Laplace)> {
 fn run_cube(args: &Args) -> Relaxation {
     let side = 2.0 * args.radius;
     eprintln!("cube of {side} spacings");
-    let c = droplet::relax_cube(side * args.spacing, args.spacing, 10.0);
+    let c = droplet::relax_cube(args.model.into(), side * args.spacing, args.spacing, 10.0);
     println!(
         "cube ({} particles), 10 capillary times: extent ratio {:.3} -> {:.3}, principal radii ratio {:.3}, \
          lost {}, |sum m v| / sum m |v| = {:.1e}",
@@ -107,7 +129,13 @@ fn run_cube(args: &Args) -> Relaxation {
 /// A mode-2 deformation of 10 % of a drop of `radius`, for 2 periods.
 fn run_rayleigh(args: &Args) -> Oscillation {
     eprintln!("Rayleigh, R = {} spacings", args.radius);
-    let o = droplet::rayleigh(args.radius * args.spacing, args.spacing, 0.1, 2.0);
+    let o = droplet::rayleigh(
+        args.model.into(),
+        args.radius * args.spacing,
+        args.spacing,
+        0.1,
+        2.0,
+    );
     println!(
         "Rayleigh R = {} spacings ({} particles): period {:.4} s, measured {:.4} s, ratio {:.3}, \
          deformation {:.3}",
@@ -126,7 +154,13 @@ fn run_wetting(args: &Args) -> Vec<Wetting> {
     let mut out = Vec::new();
     for a in ADHESIONS {
         eprintln!("wetting, adhesion {a}");
-        let w = droplet::wetting(args.radius * args.spacing, args.spacing, a, 5.0);
+        let w = droplet::wetting(
+            args.model.into(),
+            args.radius * args.spacing,
+            args.spacing,
+            a,
+            5.0,
+        );
         println!(
             "wetting, adhesion {a:.2} ({} particles): claimed {:.1} deg, measured {:.1} deg, difference {:+.1}",
             w.particles,
