@@ -52,10 +52,7 @@ max = [{half}, {half}, {half}]
 {body}
 "#,
         lo = -half,
-        model = match model {
-            TensionModel::Stress => "stress",
-            TensionModel::Pairwise => "pairwise",
-        },
+        model = model.name(),
     );
     // The only varying parts are numbers this module writes.
     Scene::parse(&text, "droplet validation", "droplet", &[]).expect("a valid drop scene")

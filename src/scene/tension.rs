@@ -38,6 +38,16 @@ pub enum TensionModel {
     Pairwise,
 }
 
+impl TensionModel {
+    /// The model's name in a scene file's `tension_model`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TensionModel::Stress => "stress",
+            TensionModel::Pairwise => "pairwise",
+        }
+    }
+}
+
 impl Validator<'_> {
     /// `surface_tension` and `domain.adhesion`, checked against the model,
     /// the sides' rules and the solids' adhesion.
@@ -95,7 +105,8 @@ impl Validator<'_> {
         if sigma == 0.0 {
             return Err(self.error(
                 name.span(),
-                "`tension_model` chooses how surface tension acts, so it needs                  `surface_tension` > 0 (N/m; water 0.0728)"
+                "`tension_model` chooses how surface tension acts, so it needs \
+                 `surface_tension` > 0 (N/m; water 0.0728)"
                     .into(),
             ));
         }

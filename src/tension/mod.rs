@@ -48,10 +48,10 @@ use crate::scene::{Plane, TensionModel};
 pub mod stress;
 
 /// The share of `sigma` the pair cohesion carries in the `stress` model;
-/// the surface stress carries the rest. Of the shares 0.05, 0.1, 0.15 and 0.2 tried, the one
-/// whose cube rounds furthest without losing a particle; above it the pair
-/// force's stiffness takes over again, below it the drop comes apart
-/// (ARCHITECTURE.md, "Surface tension").
+/// the surface stress carries the rest. Of the shares 0.05, 0.1, 0.15 and
+/// 0.2 tried, the one whose cube rounds furthest without losing a particle;
+/// above it the pair force's stiffness takes over again, below it the drop
+/// comes apart (ARCHITECTURE.md, "Surface tension").
 pub const COHESION_SHARE: f64 = 0.15;
 
 /// `k = 3 pi / 2`: `f(q) = cos(k q)`.
@@ -137,8 +137,8 @@ pub struct SurfaceTension {
     strength: f64,
     /// `s / m` (m/s^2): the cohesion's pair acceleration at `f = 1`.
     pair: f32,
-    /// The pair acceleration at `f = 1` of the whole `sigma`
-    /// (`pair / COHESION_SHARE`), the unit of adhesion.
+    /// The pair acceleration at `f = 1` of the whole `sigma` (`pair` over
+    /// the cohesion's share), the unit of adhesion.
     adhesion: f32,
     /// The surface stress's coefficient (N/m): the rest of `sigma` over
     /// the lattice's [`stress::free_surface_integral`].
@@ -183,13 +183,18 @@ impl SurfaceTension {
             TensionModel::Stress => COHESION_SHARE,
             TensionModel::Pairwise => 1.0,
         };
-        let layer = stress::free_surface_integral(&WendlandKernel::new(support as f32), spacing);
+        let stress = if share < 1.0 {
+            let kernel = WendlandKernel::new(support as f32);
+            (1.0 - share) * sigma / stress::free_surface_integral(&kernel, spacing)
+        } else {
+            0.0
+        };
         Some(SurfaceTension {
             coefficient: sigma,
             strength: share * whole,
             pair: (share * adhesion) as f32,
             adhesion: adhesion as f32,
-            stress: ((1.0 - share) * sigma / layer) as f32,
+            stress: stress as f32,
             number_density: n,
             support: support as f32,
             inverse_support: (1.0 / support) as f32,
