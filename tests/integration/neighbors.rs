@@ -91,6 +91,7 @@ fn hash_pairs_with(
         }
     };
     assert_eq!(lists.len(), points.len(), "one list per particle");
+    assert_lists_in_stencil_then_particle_order(hash, &particles.position, lists);
     let mut pairs = Vec::with_capacity(lists.pair_count());
     for i in 0..particles.len() {
         for &j in lists.of(i) {
@@ -100,6 +101,31 @@ fn hash_pairs_with(
     assert_eq!(pairs.len(), lists.pair_count());
     pairs.sort_unstable();
     (particles, pairs)
+}
+
+/// Asserts the order every sum over a list relies on: by stencil slot of
+/// the neighbour's cell (offsets z, then y, then x fastest), then by
+/// particle. Points with no cell (non-finite) are left out.
+fn assert_lists_in_stencil_then_particle_order(
+    hash: &SpatialHash,
+    positions: &[DVec3],
+    lists: &NeighborLists,
+) {
+    let geometry = hash.geometry();
+    let slot = |i: usize, j: u32| {
+        let d = geometry.cell_of(positions[j as usize]) - geometry.cell_of(positions[i]);
+        (d.x + 1) + 3 * (d.y + 1) + 9 * (d.z + 1)
+    };
+    for (i, x) in positions.iter().enumerate() {
+        if !x.is_finite() {
+            continue;
+        }
+        let order: Vec<(i64, u32)> = lists.of(i).iter().map(|&j| (slot(i, j), j)).collect();
+        assert!(
+            order.is_sorted(),
+            "the list of particle {i} is not in stencil then particle order: {order:?}"
+        );
+    }
 }
 
 /// [`hash_pairs_with`] with fresh lists.
@@ -679,6 +705,20 @@ fn lattice_pairs_are_the_lattice_offsets_inside_the_radius_clipped_by_the_bounda
             }
         }
     }
+}
+
+#[test]
+fn a_crowded_cell_beside_a_lattice_gets_the_brute_force_pairs_in_order() {
+    // 300 points in one `2h` cell, five times the lattice's 64 a cell,
+    // so one search meets cells of very different sizes.
+    let radius = 1.0;
+    let side = CellGeometry::new(DVec3::ZERO, radius, CellSize::TwoH).cell_side;
+    let mut rng = SplitMix64::new(0x00c2_0ded);
+    let mut points: Vec<DVec3> = (0..300)
+        .map(|_| rng.point_in(DVec3::ZERO, DVec3::splat(0.98 * side)))
+        .collect();
+    points.extend(lattice(8, DVec3::splat(-3.0)).iter().map(|&p| p * 0.5));
+    check_every_config(&points, radius, DVec3::ZERO);
 }
 
 #[test]
