@@ -81,39 +81,35 @@ impl Particles {
 
     /// Reorders every field so that new index `i` holds old particle
     /// `order[i]`. `order` must be a permutation of `0..len`. The gathers
-    /// run in parallel over slices of the new order.
-    pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
+    /// run in parallel over slices of the new order, through `scratch`:
+    /// the positions are swapped with it, every other field is copied back.
+    pub fn permute(&mut self, order: &[u32], scratch: &mut Scratch) {
         self.debug_check();
-        assert_eq!(order.len(), self.len(), "permutation of the wrong length");
-        fn apply<T: Copy + Default + Send + Sync>(
-            field: &mut Vec<T>,
+        let n = self.len();
+        assert_eq!(order.len(), n, "permutation of the wrong length");
+        let buffer = &mut scratch.buffer;
+        // Every element is written by the gather, so the buffer keeps the
+        // contents it has: filling it first would be a pass over it.
+        buffer.resize(n, DVec3::ZERO);
+        gather(&self.position, order, buffer);
+        std::mem::swap(&mut self.position, buffer);
+        fn through<T: bytemuck::Pod + Send + Sync>(
+            field: &mut [T],
             order: &[u32],
-            buffer: &mut Vec<T>,
+            scratch: &mut Scratch,
         ) {
-            // Every element is written by the gather below, so a buffer of
-            // the right length (the field swapped out last time) is used as
-            // it is: filling it first would be a sequential pass over it.
-            if buffer.len() != order.len() {
-                buffer.clear();
-                buffer.resize(order.len(), T::default());
-            }
-            let source = &field[..];
-            buffer
+            let buffer = scratch.slice::<T>(order.len());
+            gather(field, order, buffer);
+            field
                 .par_chunks_mut(PERMUTE_CHUNK)
-                .zip(order.par_chunks(PERMUTE_CHUNK))
-                .for_each(|(out, order)| {
-                    for (o, &i) in out.iter_mut().zip(order) {
-                        *o = source[i as usize];
-                    }
-                });
-            std::mem::swap(field, buffer);
+                .zip(buffer.par_chunks(PERMUTE_CHUNK))
+                .for_each(|(f, b)| f.copy_from_slice(b));
         }
-        apply(&mut self.position, order, &mut scratch.dvec3);
-        apply(&mut self.velocity, order, &mut scratch.vec3);
-        apply(&mut self.half_velocity, order, &mut scratch.vec3);
-        apply(&mut self.acceleration, order, &mut scratch.vec3);
-        apply(&mut self.density, order, &mut scratch.f32);
-        apply(&mut self.id, order, &mut scratch.u32);
+        through(&mut self.velocity, order, scratch);
+        through(&mut self.half_velocity, order, scratch);
+        through(&mut self.acceleration, order, scratch);
+        through(&mut self.density, order, scratch);
+        through(&mut self.id, order, scratch);
         self.debug_check();
     }
 
@@ -170,29 +166,70 @@ impl Particles {
     }
 }
 
-/// Buffers that [`Particles::permute`] swaps with the fields, kept between
-/// steps so that reordering allocates nothing.
-#[derive(Clone, Debug, Default)]
-pub struct PermuteScratch {
-    dvec3: Vec<DVec3>,
-    vec3: Vec<Vec3>,
-    f32: Vec<f32>,
-    u32: Vec<u32>,
+/// `out[k] = source[order[k]]`, in parallel over slices of `order`.
+fn gather<T: Copy + Send + Sync>(source: &[T], order: &[u32], out: &mut [T]) {
+    out.par_chunks_mut(PERMUTE_CHUNK)
+        .zip(order.par_chunks(PERMUTE_CHUNK))
+        .for_each(|(out, order)| {
+            for (o, &i) in out.iter_mut().zip(order) {
+                *o = source[i as usize];
+            }
+        });
 }
 
-impl PermuteScratch {
-    /// Bytes held by the buffers.
+/// One buffer of 24 bytes (a position) per particle, for the stages that
+/// need memory only for a while and never at the same time:
+/// [`Particles::permute`] moves every field through it, the neighbour
+/// search keeps its cell-local coordinates in it, and the simulation the
+/// positions of the last search until the next (while a skin keeps the
+/// lists). Kept between steps, so that none of them allocates.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    buffer: Vec<DVec3>,
+}
+
+impl Scratch {
+    /// The first `len` values of type `T` the buffer holds, grown to hold
+    /// them if it must (their contents are whatever was there). `T` must
+    /// divide 24 bytes and align to at most 8.
+    pub fn slice<T: bytemuck::Pod>(&mut self, len: usize) -> &mut [T] {
+        let units = (len * size_of::<T>()).div_ceil(size_of::<DVec3>());
+        if self.buffer.len() < units {
+            self.buffer.resize(units, DVec3::ZERO);
+        }
+        &mut bytemuck::cast_slice_mut::<DVec3, T>(&mut self.buffer)[..len]
+    }
+
+    /// The first `len` values of type `T` the buffer holds, if it holds
+    /// that many (see [`Scratch::slice`]).
+    pub fn view<T: bytemuck::Pod>(&self, len: usize) -> &[T] {
+        let all = bytemuck::cast_slice::<DVec3, T>(&self.buffer);
+        &all[..len.min(all.len())]
+    }
+
+    /// Bytes held by the buffer.
     pub fn allocated_bytes(&self) -> usize {
-        self.dvec3.capacity() * size_of::<DVec3>()
-            + self.vec3.capacity() * size_of::<Vec3>()
-            + self.f32.capacity() * size_of::<f32>()
-            + self.u32.capacity() * size_of::<u32>()
+        self.buffer.capacity() * size_of::<DVec3>()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn scratch_serves_each_type_from_one_buffer_and_views_only_what_it_holds() {
+        let mut scratch = Scratch::default();
+        scratch.slice::<DVec3>(4).copy_from_slice(&[DVec3::ONE; 4]);
+        assert_eq!(scratch.allocated_bytes(), 4 * 24);
+        // Twelve `f32`s fit in the same 96 bytes: no growth.
+        assert_eq!(scratch.slice::<f32>(12).len(), 12);
+        assert_eq!(scratch.allocated_bytes(), 4 * 24);
+        assert_eq!(scratch.view::<DVec3>(4)[3], DVec3::new(1.0, 1.0, 1.0));
+        assert_eq!(scratch.view::<DVec3>(9).len(), 4);
+        assert_eq!(scratch.slice::<Vec3>(9).len(), 9);
+        assert!(scratch.allocated_bytes() >= 9 * 12);
+    }
 
     #[test]
     fn permute_moves_every_field_together() {
@@ -202,7 +239,7 @@ mod tests {
         );
         p.density = vec![10.0, 11.0, 12.0, 13.0, 14.0];
         p.acceleration = (0..5).map(|i| Vec3::splat(-(i as f32))).collect();
-        p.permute(&[3, 0, 4, 1, 2], &mut PermuteScratch::default());
+        p.permute(&[3, 0, 4, 1, 2], &mut Scratch::default());
         for (slot, &id) in p.id.iter().enumerate() {
             let f = id as f32;
             assert_eq!(p.position[slot], DVec3::splat(id as f64));

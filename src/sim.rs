@@ -14,7 +14,7 @@ use crate::integrate;
 use crate::integrate::Walls;
 use crate::kernel::{CourseKernel, WendlandKernel};
 use crate::neighbors::{self, NeighborLists};
-use crate::particles::Particles;
+use crate::particles::{Particles, Scratch};
 use crate::peers::{Alone, Peers};
 use crate::scene::{Model, Plane, Scene, Tension, TimeStep, gravity_ramp_factor};
 use crate::solids::boundary::{Boundary, BoundaryForce, BoundaryKernel, MirrorPlane};
@@ -198,8 +198,10 @@ struct Skin {
     served: u64,
     /// Searches in a row whose lists served a single step.
     short: u32,
-    /// Positions at the last search (kept only while the skin is active).
-    searched_at: Vec<DVec3>,
+    /// Particles at the last search; their positions then are in the
+    /// simulation's [`Scratch`] until the next search (while the skin is
+    /// active), which nothing else uses between searches.
+    searched: usize,
 }
 
 /// Searches in a row whose lists each served one step after which the skin
@@ -229,15 +231,17 @@ impl Skin {
 
     /// True when the lists must be searched again before the next density:
     /// always without an active skin; with one, when `stale` or some
-    /// particle of `positions` has moved `travel` since their search.
-    fn expired(&self, positions: &[DVec3], stale: bool) -> bool {
-        if !self.in_use() || stale {
+    /// particle of `positions` has moved `travel` since their search, where
+    /// it was at `searched_at` ([`Skin::searched`] of them).
+    fn expired(&self, positions: &[DVec3], searched_at: &[DVec3], stale: bool) -> bool {
+        let n = positions.len();
+        if !self.in_use() || stale || n != self.searched || searched_at.len() != n {
             return true;
         }
         let limit = self.travel * self.travel;
         positions
             .par_iter()
-            .zip(self.searched_at.par_iter())
+            .zip(searched_at.par_iter())
             .with_min_len(4096)
             .any(|(x, x0)| (*x - *x0).length_squared() >= limit)
     }
@@ -261,6 +265,10 @@ pub struct Simulation {
     particles: Particles,
     hash: SpatialHash,
     neighbors: NeighborLists,
+    /// The memory the sort permutes through, the neighbour search keeps
+    /// its coordinates in and the skin the positions of the last search:
+    /// one buffer for the three, which never need it at once.
+    scratch: Scratch,
     /// The solids' boundary samples, when the scene has solids.
     boundary: Option<Boundary>,
     physics: Physics,
@@ -454,6 +462,7 @@ impl Simulation {
             particles,
             hash: SpatialHash::new(scene.cell_geometry(), scene.hash),
             neighbors: NeighborLists::default(),
+            scratch: Scratch::default(),
             boundary,
             physics,
             walls: Walls::new(scene.domain, scene.restitution, scene.model == Model::Wcsph),
@@ -494,7 +503,7 @@ impl Simulation {
                 active: true,
                 served: 0,
                 short: 0,
-                searched_at: Vec::new(),
+                searched: 0,
             },
             lists_stale: true,
             searches: 0,
@@ -584,9 +593,9 @@ impl Simulation {
     pub fn step_with(&mut self, limit: f64, peers: &mut impl Peers) {
         if !self.density_current {
             let clock = std::time::Instant::now();
-            let local = self
-                .skin
-                .expired(&self.particles.position, self.lists_stale);
+            let positions = &self.particles.position;
+            let searched_at = self.scratch.view::<DVec3>(self.skin.searched);
+            let local = self.skin.expired(positions, searched_at, self.lists_stale);
             let expired = peers.any(local);
             // Deciding whether to search is part of the neighbour stage.
             self.times.neighbors += clock.elapsed().as_secs_f64();
@@ -594,9 +603,6 @@ impl Simulation {
                 if self.skin.saves_nothing(self.lists_stale) {
                     self.skin.active = false;
                     self.hash.set_geometry(self.skin.without);
-                    // Only an active skin reads the positions of the last search: their
-                    // 24 bytes per particle go back until a frame takes the skin up again.
-                    self.skin.searched_at = Vec::new();
                 }
                 self.search(peers);
             } else if let Some(boundary) = self.boundary.as_mut().filter(|b| b.moves()) {
@@ -695,18 +701,22 @@ impl Simulation {
     fn search(&mut self, peers: &mut impl Peers) {
         let mut clock = std::time::Instant::now();
         peers.gather(&mut self.particles, self.hash.geometry());
-        self.hash.sort(&mut self.particles);
+        self.hash
+            .sort_through(&mut self.particles, &mut self.scratch);
         peers.index(&self.particles);
         lap(&mut clock, &mut self.times.sort);
         self.hash.build();
         lap(&mut clock, &mut self.times.table);
         if self.counting {
-            let counts = self
-                .neighbors
-                .rebuild_counting(&self.hash, &self.particles.position);
+            let counts = self.neighbors.rebuild_counting_through(
+                &self.hash,
+                &self.particles.position,
+                &mut self.scratch,
+            );
             self.lookups = Some(counts);
         } else {
-            self.neighbors.rebuild(&self.hash, &self.particles.position);
+            self.neighbors
+                .rebuild_through(&self.hash, &self.particles.position, &mut self.scratch);
         }
         if let Some(boundary) = &mut self.boundary {
             if boundary.moves() {
@@ -715,7 +725,11 @@ impl Simulation {
             boundary.search(&self.particles.position);
         }
         if self.skin.in_use() {
-            self.skin.searched_at.clone_from(&self.particles.position);
+            let n = self.particles.len();
+            self.scratch
+                .slice::<DVec3>(n)
+                .copy_from_slice(&self.particles.position);
+            self.skin.searched = n;
         }
         self.skin.served = 0;
         self.lists_stale = false;
@@ -1135,10 +1149,10 @@ impl Simulation {
         self.particles.allocated_bytes()
             + self.hash.allocated_bytes()
             + self.neighbors.allocated_bytes()
+            + self.scratch.allocated_bytes()
             + self.escaped.capacity() * size_of::<bool>()
             + self.pressure_terms.capacity() * size_of::<f32>()
             + self.stress_terms.capacity() * size_of::<Mat3>()
-            + self.skin.searched_at.capacity() * size_of::<DVec3>()
             + self.boundary.as_ref().map_or(0, Boundary::allocated_bytes)
             + self.physics.allocated_bytes()
     }

@@ -15,7 +15,7 @@ pub mod table;
 use glam::{DVec3, I64Vec3};
 use rayon::prelude::*;
 
-use crate::particles::{Particles, PermuteScratch};
+use crate::particles::{Particles, Scratch};
 pub use morton::{CellKey, KeyWidth};
 use sort::KeySorter;
 use table::{CellTable, TableConfig};
@@ -249,7 +249,8 @@ pub struct CellHash<K: CellKey> {
     table: CellTable<K>,
     sorter: KeySorter<K>,
     order: Vec<u32>,
-    scratch: PermuteScratch,
+    /// What [`CellHash::sort`] permutes through.
+    scratch: Scratch,
     /// Indices whose key changed at the last sort (scratch).
     moved: Vec<u32>,
     /// Whether every particle's position was finite and its cell
@@ -271,7 +272,7 @@ impl<K: CellKey> CellHash<K> {
             table: CellTable::new(config),
             sorter: KeySorter::default(),
             order: Vec::new(),
-            scratch: PermuteScratch::default(),
+            scratch: Scratch::default(),
             unclamped: true,
             moved: Vec::new(),
         }
@@ -287,6 +288,15 @@ impl<K: CellKey> CellHash<K> {
     /// the rest is out of order (then the full radix sort runs). Both give
     /// the same order: by key, and in a cell by id ([`KeySorter::sort`]).
     pub fn sort(&mut self, particles: &mut Particles) -> bool {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let changed = self.sort_through(particles, &mut scratch);
+        self.scratch = scratch;
+        changed
+    }
+
+    /// [`CellHash::sort`], permuting through `scratch` (which a caller may
+    /// share with the neighbour search) instead of the hash's own.
+    pub fn sort_through(&mut self, particles: &mut Particles, scratch: &mut Scratch) -> bool {
         let geometry = self.geometry;
         let n = particles.len();
         // The keys of the last sort, when they were for as many particles,
@@ -338,7 +348,7 @@ impl<K: CellKey> CellHash<K> {
                 .sort(&mut self.keys, &particles.id, &mut self.order)
         });
         if changed {
-            particles.permute(&self.order, &mut self.scratch);
+            particles.permute(&self.order, scratch);
         }
         changed
     }
@@ -448,6 +458,11 @@ impl SpatialHash {
     /// Stage 1 ([`CellHash::sort`]); returns whether the order changed.
     pub fn sort(&mut self, particles: &mut Particles) -> bool {
         each_width!(self, h => h.sort(particles))
+    }
+
+    /// Stage 1 through `scratch` ([`CellHash::sort_through`]).
+    pub fn sort_through(&mut self, particles: &mut Particles, scratch: &mut Scratch) -> bool {
+        each_width!(self, h => h.sort_through(particles, scratch))
     }
 
     /// Stage 2 ([`CellHash::build`]).

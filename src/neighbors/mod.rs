@@ -12,6 +12,8 @@ mod pass;
 
 use pass::{Local, MIN_OCCUPANCY, Pass};
 
+use crate::particles::Scratch;
+
 use crate::hash::stats::{LookupCounts, LookupRecorder, NoCount};
 use crate::hash::{CellGeometry, CellHash, CellKey, CellSize, KeyWidth, OFFSETS, SpatialHash};
 use crate::scene::Slip;
@@ -358,8 +360,9 @@ pub fn skin_travel(h: f64, skin: f64) -> f64 {
 pub struct NeighborLists {
     chunks: Vec<ChunkLists>,
     len: usize,
-    /// Scratch of the pass, kept between rebuilds.
-    local: Local,
+    /// What the pass keeps its cell-local coordinates in when it is given
+    /// no scratch of the caller's ([`NeighborLists::rebuild_through`]).
+    scratch: Scratch,
 }
 
 /// The lists of particles `range` by the plain search: every candidate of
@@ -425,7 +428,20 @@ impl NeighborLists {
     /// Rebuilds the lists in place for new positions (the hash must have
     /// been built for them).
     pub fn rebuild(&mut self, hash: &SpatialHash, positions: &[DVec3]) {
-        self.rebuild_recording::<NoCount>(hash, positions);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        self.rebuild_through(hash, positions, &mut scratch);
+        self.scratch = scratch;
+    }
+
+    /// [`NeighborLists::rebuild`] with the pass's coordinates in `scratch`
+    /// (which a caller may share with the sort) instead of the lists' own.
+    pub fn rebuild_through(
+        &mut self,
+        hash: &SpatialHash,
+        positions: &[DVec3],
+        scratch: &mut Scratch,
+    ) {
+        self.rebuild_recording::<NoCount>(hash, positions, scratch);
     }
 
     /// Like [`NeighborLists::rebuild`], and counts every table lookup of the
@@ -433,17 +449,31 @@ impl NeighborLists {
     /// pass's own: 27 per cell a task meets (a cell split between two tasks
     /// is looked up by both).
     pub fn rebuild_counting(&mut self, hash: &SpatialHash, positions: &[DVec3]) -> LookupCounts {
-        self.rebuild_recording::<LookupCounts>(hash, positions)
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let counts = self.rebuild_counting_through(hash, positions, &mut scratch);
+        self.scratch = scratch;
+        counts
+    }
+
+    /// [`NeighborLists::rebuild_counting`] through `scratch`.
+    pub fn rebuild_counting_through(
+        &mut self,
+        hash: &SpatialHash,
+        positions: &[DVec3],
+        scratch: &mut Scratch,
+    ) -> LookupCounts {
+        self.rebuild_recording::<LookupCounts>(hash, positions, scratch)
     }
 
     fn rebuild_recording<R: LookupRecorder + Default + Send>(
         &mut self,
         hash: &SpatialHash,
         positions: &[DVec3],
+        scratch: &mut Scratch,
     ) -> R {
         match hash {
-            SpatialHash::Narrow(h) => self.rebuild_keyed(h, positions),
-            SpatialHash::Wide(h) => self.rebuild_keyed(h, positions),
+            SpatialHash::Narrow(h) => self.rebuild_keyed(h, positions, scratch),
+            SpatialHash::Wide(h) => self.rebuild_keyed(h, positions, scratch),
         }
     }
 
@@ -452,6 +482,7 @@ impl NeighborLists {
         &mut self,
         hash: &CellHash<K>,
         positions: &[DVec3],
+        scratch: &mut Scratch,
     ) -> R {
         let n = positions.len();
         assert_eq!(hash.keys().len(), n, "hash built for other particles");
@@ -462,10 +493,10 @@ impl NeighborLists {
         // particles; in sparse ones most lanes would be padding.
         let dense = hash.cells().len() * MIN_OCCUPANCY <= n;
         let blocked = hash.keys_are_cells() && dense;
-        if blocked {
-            self.local.fill(&hash.geometry, positions);
-        }
-        let pass = blocked.then(|| Pass::new(hash, positions, &self.local));
+        let pass = blocked.then(|| {
+            let local = Local::fill(scratch, &hash.geometry, positions);
+            Pass::new(hash, positions, local)
+        });
         let recorders: Vec<R> = self
             .chunks
             .par_iter_mut()
@@ -531,7 +562,7 @@ impl NeighborLists {
             .map(|c| (c.offsets.capacity() + c.indices.capacity()) * size_of::<u32>())
             .sum::<usize>()
             + self.chunks.capacity() * size_of::<ChunkLists>()
-            + self.local.allocated_bytes()
+            + self.scratch.allocated_bytes()
     }
 }
 

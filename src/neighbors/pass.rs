@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use super::{CHUNK, ChunkLists, StencilCache, copy_exact, next_along_x, within};
 use crate::hash::stats::LookupRecorder;
 use crate::hash::{CellGeometry, CellHash, CellKey, OFFSETS, floor};
+use crate::particles::Scratch;
 
 /// Candidates are tested in blocks of this many consecutive particles, so
 /// that the distance tests of a block compile to vector instructions.
@@ -71,27 +72,34 @@ const COMPRESS: [([u32; LANES], usize); 1 << LANES] = {
 
 /// Every particle's position inside its cell, in cell units and `f32`
 /// (structure of arrays, padded with [`LANES`] - 1 far entries so that a
-/// block may start at any particle): `scaled(x) - floor(scaled(x))`.
-#[derive(Clone, Debug, Default)]
-pub(super) struct Local {
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
+/// block may start at any particle): `scaled(x) - floor(scaled(x))`. Held
+/// in the search's [`Scratch`], 12 bytes a particle of its 24.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Local<'a> {
+    x: &'a [f32],
+    y: &'a [f32],
+    z: &'a [f32],
 }
 
-impl Local {
-    /// Fills the coordinates for `positions`.
-    pub(super) fn fill(&mut self, geometry: &CellGeometry, positions: &[DVec3]) {
+impl<'a> Local<'a> {
+    /// The coordinates of `positions`, written into `scratch`.
+    pub(super) fn fill(
+        scratch: &'a mut Scratch,
+        geometry: &CellGeometry,
+        positions: &[DVec3],
+    ) -> Self {
         let geometry = *geometry;
         let n = positions.len();
-        for axis in [&mut self.x, &mut self.y, &mut self.z] {
-            axis.clear();
-            axis.resize(n + LANES - 1, f32::INFINITY);
+        let m = n + LANES - 1;
+        let (x, rest) = scratch.slice::<f32>(3 * m).split_at_mut(m);
+        let (y, z) = rest.split_at_mut(m);
+        for axis in [&mut *x, &mut *y, &mut *z] {
+            axis[n..].fill(f32::INFINITY);
         }
-        let (x, y, z) = (&mut self.x[..n], &mut self.y[..n], &mut self.z[..n]);
-        x.par_chunks_mut(CHUNK)
-            .zip(y.par_chunks_mut(CHUNK))
-            .zip(z.par_chunks_mut(CHUNK))
+        x[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(y[..n].par_chunks_mut(CHUNK))
+            .zip(z[..n].par_chunks_mut(CHUNK))
             .zip(positions.par_chunks(CHUNK))
             .for_each(|(((x, y), z), p)| {
                 for (((x, y), z), p) in x.iter_mut().zip(y).zip(z).zip(p) {
@@ -101,11 +109,7 @@ impl Local {
                     *z = (s.z - floor(s.z)) as f32;
                 }
             });
-    }
-
-    /// Bytes held.
-    pub(super) fn allocated_bytes(&self) -> usize {
-        (self.x.capacity() + self.y.capacity() + self.z.capacity()) * size_of::<f32>()
+        Local { x, y, z }
     }
 }
 
@@ -138,7 +142,7 @@ impl<K: CellKey> Default for StencilBoxes<K> {
 impl<K: CellKey> StencilBoxes<K> {
     /// Makes these the boxes of the cells `around` cell `key` (their ranges,
     /// in stencil order, as [`StencilCache`] gives them).
-    fn update(&mut self, local: &Local, key: K, around: &[Range<u32>; 27]) {
+    fn update(&mut self, local: &Local<'_>, key: K, around: &[Range<u32>; 27]) {
         let previous = self.key.replace(key);
         if previous == Some(key) {
             return;
@@ -237,7 +241,7 @@ impl Default for CellBoxes {
 impl CellBoxes {
     /// The box of the particles `range` (one occupied cell).
     #[inline]
-    fn get(&mut self, local: &Local, range: Range<u32>) -> ([f32; 3], [f32; 3]) {
+    fn get(&mut self, local: &Local<'_>, range: Range<u32>) -> ([f32; 3], [f32; 3]) {
         debug_assert!(!range.is_empty());
         // Fibonacci hashing: the first particles of nearby cells differ in
         // their low bits by small multiples of the occupancy.
@@ -269,7 +273,7 @@ impl CellBoxes {
 pub(super) struct Pass<'a, K: CellKey> {
     hash: &'a CellHash<K>,
     positions: &'a [DVec3],
-    local: &'a Local,
+    local: Local<'a>,
     radius_squared: f32,
     /// Squared reach in cell units beyond which a cell is skipped.
     prune: f32,
@@ -288,7 +292,7 @@ thread_local! {
 impl<'a, K: CellKey> Pass<'a, K> {
     /// The pass over `positions` (cell-sorted by `hash`), whose cell-local
     /// coordinates `local` holds.
-    pub(super) fn new(hash: &'a CellHash<K>, positions: &'a [DVec3], local: &'a Local) -> Self {
+    pub(super) fn new(hash: &'a CellHash<K>, positions: &'a [DVec3], local: Local<'a>) -> Self {
         let geometry = &hash.geometry;
         let radius_squared = (geometry.radius as f32).powi(2);
         let reach = geometry.radius / geometry.cell_side * (1.0 + PRUNE_SLACK);
@@ -340,7 +344,7 @@ impl<'a, K: CellKey> Pass<'a, K> {
         while run < keys.len() {
             let around = cache.around(self.hash, keys[run], recorder);
             let end = (around[13].end as usize - range.start).min(keys.len());
-            boxes.update(self.local, keys[run], around);
+            boxes.update(&self.local, keys[run], around);
             let room: usize = around
                 .iter()
                 .filter(|r| !r.is_empty())

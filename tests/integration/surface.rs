@@ -191,16 +191,22 @@ fn two_drops_kilometres_apart_give_two_closed_surfaces() {
 #[test]
 fn far_from_the_origin_the_surface_is_the_same() {
     let (scene, positions, velocities) = sphere(&[]);
-    let near = reconstruct(
-        &positions,
-        &velocities,
-        &geometry(&scene),
-        &Settings::default(),
-    )
-    .unwrap();
+    // One worker, so that both reconstructions split their work alike:
+    // with the default pool the test failed once on a loaded machine
+    // (volume errors 0.00986 near and 0.01086 far) and passed alone 8
+    // times of 8.
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let surface = |p: &[DVec3]| {
+        one.install(|| reconstruct(p, &velocities, &geometry(&scene), &Settings::default()))
+            .unwrap()
+    };
+    let near = surface(&positions);
     let shift = DVec3::new(5000.0, -3000.0, 2000.0);
     let moved: Vec<DVec3> = positions.iter().map(|p| *p + shift).collect();
-    let far = reconstruct(&moved, &velocities, &geometry(&scene), &Settings::default()).unwrap();
+    let far = surface(&moved);
     assert_eq!(far.triangles.len(), near.triangles.len());
     let volume = positions.len() as f64 * scene.spacing.powi(3);
     let (a, b) = (
