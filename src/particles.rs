@@ -1,5 +1,6 @@
 //! Consumes the initial particle positions of a scene and produces the
-//! structure-of-arrays state that every later stage reads and writes.
+//! structure-of-arrays state that every later stage reads and writes, and
+//! the one scratch buffer the stages share.
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -200,8 +201,8 @@ impl Scratch {
         &mut bytemuck::cast_slice_mut::<DVec3, T>(&mut self.buffer)[..len]
     }
 
-    /// The first `len` values of type `T` the buffer holds, if it holds
-    /// that many (see [`Scratch::slice`]).
+    /// The first `len` values of type `T` the buffer holds, or all it
+    /// holds if fewer (see [`Scratch::slice`]).
     pub fn view<T: bytemuck::Pod>(&self, len: usize) -> &[T] {
         let all = bytemuck::cast_slice::<DVec3, T>(&self.buffer);
         &all[..len.min(all.len())]
