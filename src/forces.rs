@@ -247,9 +247,10 @@ fn capillary(
         if r2 == 0.0 || r2 >= kernel.radius_squared {
             continue;
         }
-        a += tension.cohesion(d);
+        let r = r2.sqrt();
+        a += tension.cohesion(d, r2, r);
         if let Some(si) = si {
-            a += (force.mass * kernel.gradient_factor(r2.sqrt())) * ((si + stress[j]) * d);
+            a += (force.mass * kernel.gradient_factor(r)) * ((si + stress[j]) * d);
         }
     }
     a + tension.walls(xi)

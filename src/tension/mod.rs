@@ -204,11 +204,12 @@ impl SurfaceTension {
     }
 
     /// The cohesion's acceleration (m/s^2) of a particle from a partner at
-    /// offset `d` (`x_i - x_j`); zero at `r = 0` and beyond `H`.
-    /// `cohesion(-d) == -cohesion(d)` bit for bit.
+    /// offset `d` (`x_i - x_j`), with `r2 = d.length_squared()` and `r` its
+    /// square root (which the caller's other pair terms share); zero at
+    /// `r = 0` and beyond `H`. Antisymmetric in `d` bit for bit.
     #[inline]
-    pub fn cohesion(&self, d: Vec3) -> Vec3 {
-        self.pair_force(d, self.pair)
+    pub fn cohesion(&self, d: Vec3, r2: f32, r: f32) -> Vec3 {
+        self.pair_force(d, r2, r, self.pair)
     }
 
     /// The adhesion's acceleration (m/s^2) of a particle from a solid's
@@ -216,18 +217,17 @@ impl SurfaceTension {
     /// fluid particle's pair force of the whole `sigma`.
     #[inline]
     pub fn adhesion(&self, d: Vec3, weight: f32) -> Vec3 {
-        self.pair_force(d, weight * self.adhesion)
+        let r2 = d.length_squared();
+        self.pair_force(d, r2, r2.sqrt(), weight * self.adhesion)
     }
 
     /// The pair force of Tartakovsky & Meakin of acceleration `scale` at
-    /// `f = 1`.
+    /// `f = 1`, at offset `d` of squared length `r2` and length `r`.
     #[inline]
-    fn pair_force(&self, d: Vec3, scale: f32) -> Vec3 {
-        let r2 = d.length_squared();
+    fn pair_force(&self, d: Vec3, r2: f32, r: f32, scale: f32) -> Vec3 {
         if r2 == 0.0 || r2 >= self.radius_squared {
             return Vec3::ZERO;
         }
-        let r = r2.sqrt();
         let f = profile(r * self.inverse_support);
         (scale * f / r) * d
     }
@@ -341,8 +341,9 @@ mod tests {
         )
         .unwrap();
         let d = Vec3::new(3.1e-4, -7.7e-4, 1.3e-4);
-        assert_eq!(t.cohesion(d), -t.cohesion(-d));
-        assert_eq!(t.cohesion(Vec3::ZERO), Vec3::ZERO);
-        assert_eq!(t.cohesion(Vec3::new(0.002, 0.0, 0.0)), Vec3::ZERO);
+        let cohesion = |d: Vec3| t.cohesion(d, d.length_squared(), d.length());
+        assert_eq!(cohesion(d), -cohesion(-d));
+        assert_eq!(cohesion(Vec3::ZERO), Vec3::ZERO);
+        assert_eq!(cohesion(Vec3::new(0.002, 0.0, 0.0)), Vec3::ZERO);
     }
 }

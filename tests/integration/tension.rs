@@ -6,7 +6,7 @@
 //! come from `cargo run --release -p sparsph-tools --bin tension`).
 
 use sparsph::measure::droplet;
-use sparsph::scene::TensionModel::{Pairwise, Stress};
+use sparsph::scene::TensionModel::{self, Pairwise, Stress};
 
 const SPACING: f64 = 0.001;
 
@@ -15,19 +15,22 @@ const SPACING: f64 = 0.001;
 /// `2 sigma / R` within 10 % (0.946 measured).
 #[test]
 fn a_drop_at_rest_holds_laplaces_pressure_jump() {
-    let l = droplet::laplace(Stress, 8.0 * SPACING, SPACING, 8.0);
-    let ratio = l.measured / l.expected;
-    eprintln!("Laplace, R = 8 spacings: {l:?}, ratio {ratio:.3}");
-    assert!((ratio - 1.0).abs() < 0.10, "{l:?}: ratio {ratio}");
+    assert_laplace_within_10_percent(Stress);
 }
 
 /// The same drop with the pair cohesion alone (`tension_model =
 /// "pairwise"`) holds the jump within 10 % too (0.945 measured).
 #[test]
 fn a_drop_under_the_pair_cohesion_alone_holds_laplaces_pressure_jump() {
-    let l = droplet::laplace(Pairwise, 8.0 * SPACING, SPACING, 8.0);
+    assert_laplace_within_10_percent(Pairwise);
+}
+
+/// Laplace's jump of a drop of 8 spacings' radius relaxed for 8 capillary
+/// times under `model`, within 10 % of `2 sigma / R`.
+fn assert_laplace_within_10_percent(model: TensionModel) {
+    let l = droplet::laplace(model, 8.0 * SPACING, SPACING, 8.0);
     let ratio = l.measured / l.expected;
-    eprintln!("Laplace, pairwise, R = 8 spacings: {l:?}, ratio {ratio:.3}");
+    eprintln!("Laplace, {model:?}, R = 8 spacings: {l:?}, ratio {ratio:.3}");
     assert!((ratio - 1.0).abs() < 0.10, "{l:?}: ratio {ratio}");
 }
 
