@@ -55,6 +55,12 @@ pub struct StepReport {
     /// Peak resident memory of the whole process (bytes), where the system
     /// tells it (Linux `VmHWM`).
     pub peak_rss_bytes: Option<u64>,
+    /// Directed pairs in the fluid's neighbour lists after the last step,
+    /// per particle (with a skin, pairs out to `h (1 + skin)`).
+    pub listed_pairs_per_particle: f64,
+    /// Bytes the fluid's neighbour lists hold, per particle (part of
+    /// `allocated_bytes`).
+    pub list_bytes_per_particle: f64,
     /// Boundary samples of the solids (none without solids), counted apart
     /// from the fluid particles.
     pub boundary_samples: usize,
@@ -169,6 +175,8 @@ pub fn bench_simulation(
         allocated_bytes: allocated,
         allocated_bytes_per_particle: allocated as f64 / particles.max(1) as f64,
         peak_rss_bytes: peak_rss_bytes(),
+        listed_pairs_per_particle: sim.neighbors().pair_count() as f64 / particles.max(1) as f64,
+        list_bytes_per_particle: sim.neighbors().allocated_bytes() as f64 / particles.max(1) as f64,
         boundary_samples: sim.boundary().map_or(0, |b| b.len()),
         boundary_bytes_per_sample: sim
             .boundary()

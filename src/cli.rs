@@ -312,6 +312,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     ))
                     .unwrap_or_default()
             );
+            println!(
+                "lists: {:.2} pairs/particle in {:.1} B/particle",
+                report.listed_pairs_per_particle, report.list_bytes_per_particle
+            );
             if report.boundary_samples > 0 {
                 println!(
                     "solids: {} boundary samples, {:.1} B/sample",

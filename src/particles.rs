@@ -40,7 +40,11 @@ impl Particles {
     }
 
     /// Particles at `positions` moving with `velocities`, with ids `0..n`.
-    pub fn with_velocities(velocities: Vec<Vec3>, positions: Vec<DVec3>) -> Self {
+    /// The fields hold exactly `n` (vectors grown by pushing may hold up to
+    /// twice that).
+    pub fn with_velocities(mut velocities: Vec<Vec3>, mut positions: Vec<DVec3>) -> Self {
+        positions.shrink_to_fit();
+        velocities.shrink_to_fit();
         let n = positions.len();
         assert_eq!(velocities.len(), n);
         assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
@@ -82,18 +86,24 @@ impl Particles {
 
     /// Reorders every field so that new index `i` holds old particle
     /// `order[i]`. `order` must be a permutation of `0..len`. The gathers
-    /// run in parallel over slices of the new order, through `scratch`:
-    /// the positions are swapped with it, every other field is copied back.
+    /// run in parallel over slices of the new order, through `scratch`,
+    /// and are copied back: a field of up to 12 bytes at once, a position
+    /// one coordinate at a time.
     pub fn permute(&mut self, order: &[u32], scratch: &mut Scratch) {
         self.debug_check();
         let n = self.len();
         assert_eq!(order.len(), n, "permutation of the wrong length");
-        let buffer = &mut scratch.buffer;
-        // Every element is written by the gather, so the buffer keeps the
-        // contents it has: filling it first would be a pass over it.
-        buffer.resize(n, DVec3::ZERO);
-        gather(&self.position, order, buffer);
-        std::mem::swap(&mut self.position, buffer);
+        // One coordinate at a time, so that the buffer need hold no more
+        // than the largest other field (12 bytes a particle), not a
+        // position.
+        for axis in 0..3 {
+            let buffer = scratch.slice::<f64>(n);
+            gather_axis(&self.position, axis, order, buffer);
+            self.position
+                .par_chunks_mut(PERMUTE_CHUNK)
+                .zip(buffer.par_chunks(PERMUTE_CHUNK))
+                .for_each(|(p, b)| p.iter_mut().zip(b).for_each(|(p, b)| p[axis] = *b));
+        }
         fn through<T: bytemuck::Pod + Send + Sync>(
             field: &mut [T],
             order: &[u32],
@@ -178,12 +188,25 @@ fn gather<T: Copy + Send + Sync>(source: &[T], order: &[u32], out: &mut [T]) {
         });
 }
 
-/// One buffer of 24 bytes (a position) per particle, for the stages that
-/// need memory only for a while and never at the same time:
-/// [`Particles::permute`] moves every field through it, the neighbour
-/// search keeps its cell-local coordinates in it, and the simulation the
-/// positions of the last search until the next (while a skin keeps the
-/// lists). Kept between steps, so that none of them allocates.
+/// `out[k] = positions[order[k]][axis]`, in parallel over slices of
+/// `order`.
+fn gather_axis(positions: &[DVec3], axis: usize, order: &[u32], out: &mut [f64]) {
+    out.par_chunks_mut(PERMUTE_CHUNK)
+        .zip(order.par_chunks(PERMUTE_CHUNK))
+        .for_each(|(out, order)| {
+            for (o, &i) in out.iter_mut().zip(order) {
+                *o = positions[i as usize][axis];
+            }
+        });
+}
+
+/// One buffer for the stages that need memory only for a while and never
+/// at the same time: [`Particles::permute`] moves every field through it
+/// (12 bytes a particle: positions go one coordinate at a time), the
+/// neighbour search keeps its cell-local coordinates in it (12 bytes), and
+/// the simulation the positions of the last search until the next (24
+/// bytes, while a skin keeps the lists). Kept between steps, so that none
+/// of them allocates; [`Scratch::release`] gives it back.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     buffer: Vec<DVec3>,
@@ -196,6 +219,9 @@ impl Scratch {
     pub fn slice<T: bytemuck::Pod>(&mut self, len: usize) -> &mut [T] {
         let units = (len * size_of::<T>()).div_ceil(size_of::<DVec3>());
         if self.buffer.len() < units {
+            // Exactly what is asked: its users ask for 8, 12 and 24 bytes a
+            // particle in turn, and doubling would overshoot the last.
+            self.buffer.reserve_exact(units - self.buffer.len());
             self.buffer.resize(units, DVec3::ZERO);
         }
         &mut bytemuck::cast_slice_mut::<DVec3, T>(&mut self.buffer)[..len]
@@ -206,6 +232,11 @@ impl Scratch {
     pub fn view<T: bytemuck::Pod>(&self, len: usize) -> &[T] {
         let all = bytemuck::cast_slice::<DVec3, T>(&self.buffer);
         &all[..len.min(all.len())]
+    }
+
+    /// Frees the buffer (when what needed the most of it is done with it).
+    pub fn release(&mut self) {
+        self.buffer = Vec::new();
     }
 
     /// Bytes held by the buffer.
@@ -250,6 +281,30 @@ mod tests {
             assert_eq!(p.density[slot], 10.0 + f);
         }
         assert_eq!(p.id, [3, 0, 4, 1, 2]);
+    }
+
+    #[test]
+    fn permute_needs_twelve_bytes_of_scratch_a_particle() {
+        let n = 1000;
+        let mut p = Particles::at_rest((0..n).map(|i| DVec3::splat(i as f64)).collect());
+        let order: Vec<u32> = (0..n as u32).rev().collect();
+        let mut scratch = Scratch::default();
+        p.permute(&order, &mut scratch);
+        assert_eq!(scratch.allocated_bytes(), 12 * n);
+        assert_eq!(p.position[0], DVec3::splat((n - 1) as f64));
+        assert_eq!(p.id[0], (n - 1) as u32);
+        scratch.release();
+        assert_eq!(scratch.allocated_bytes(), 0);
+    }
+
+    #[test]
+    fn particles_built_from_grown_vectors_hold_exactly_their_count() {
+        let mut positions = Vec::new();
+        positions.extend((0..1000).map(|i| DVec3::splat(i as f64)));
+        positions.push(DVec3::ZERO);
+        assert!(positions.capacity() > positions.len());
+        let p = Particles::at_rest(positions);
+        assert_eq!(p.allocated_bytes(), 1001 * 68);
     }
 
     #[test]

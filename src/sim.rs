@@ -603,6 +603,9 @@ impl Simulation {
                 if self.skin.saves_nothing(self.lists_stale) {
                     self.skin.active = false;
                     self.hash.set_geometry(self.skin.without);
+                    // The positions of the last search took 24 bytes a
+                    // particle; without them the scratch needs 12.
+                    self.scratch.release();
                 }
                 self.search(peers);
             } else if let Some(boundary) = self.boundary.as_mut().filter(|b| b.moves()) {

@@ -399,10 +399,12 @@ fn exact_chunk<K: CellKey, R: LookupRecorder>(
 }
 
 /// Copies `from` into `to`, which gets exactly its length when it must
-/// grow (a fresh buffer: growing the old one would copy its stale
-/// contents).
+/// grow, or when it holds more than an eighth more than `from` needs (the
+/// lists of a dropped skin, or of a flow that has spread out): a fresh
+/// buffer, as growing or shrinking the old one would copy its stale
+/// contents.
 fn copy_exact(from: &[u32], to: &mut Vec<u32>) {
-    if to.capacity() < from.len() {
+    if to.capacity() < from.len() || to.capacity() > from.len() + from.len() / 8 + 64 {
         *to = Vec::with_capacity(from.len());
     }
     to.clear();

@@ -4,8 +4,9 @@
 //! directed pairs of a brute-force O(N^2) search with the same `within`
 //! predicate, for both cell sizes, every hash function, both probings,
 //! several maximum loads and both key widths (clouds beyond the 64-bit
-//! range with 128-bit keys alone), and that the cell table maps every
-//! occupied cell to its sorted particle range and nothing else.
+//! range with 128-bit keys alone), that the cell table maps every
+//! occupied cell to its sorted particle range and nothing else, and that
+//! lists searched again hold about what their pairs need.
 
 use std::collections::HashSet;
 
@@ -15,7 +16,8 @@ use proptest::test_runner::{RngSeed, TestCaseError};
 use sparsph::Particles;
 use sparsph::hash::table::{HashFunction, MIN_CAPACITY, Probing, TableConfig};
 use sparsph::hash::{CellGeometry, CellHash, CellKey, CellSize, KeyWidth, SpatialHash};
-use sparsph::neighbors::{NeighborLists, skin_travel, within};
+use sparsph::neighbors::{CHUNK, NeighborLists, skin_travel, within};
+use sparsph::particles::Scratch;
 use sparsph::random::SplitMix64;
 
 /// A directed pair of original particle indices (ids).
@@ -719,6 +721,44 @@ fn a_crowded_cell_beside_a_lattice_gets_the_brute_force_pairs_in_order() {
         .collect();
     points.extend(lattice(8, DVec3::splat(-3.0)).iter().map(|&p| p * 0.5));
     check_every_config(&points, radius, DVec3::ZERO);
+}
+
+#[test]
+fn lists_searched_again_with_a_smaller_radius_give_back_what_they_no_longer_need() {
+    // A lattice searched with radius 2.5 (80 neighbours inside), then with
+    // radius 1.5 (18): what a skin's lists hold, and what they need once
+    // it is dropped.
+    let points = lattice(24, DVec3::splat(-12.0));
+    let geometry = |radius| CellGeometry::new(DVec3::ZERO, radius, CellSize::TwoH);
+    let mut hash = SpatialHash::new(geometry(2.5), TableConfig::default());
+    let mut particles = Particles::at_rest(points);
+    hash.sort(&mut particles);
+    hash.build();
+    // The pass's coordinates in a scratch of the caller's, so that the
+    // lists' bytes are their own.
+    let mut scratch = Scratch::default();
+    let mut lists = NeighborLists::default();
+    lists.rebuild_through(&hash, &particles.position, &mut scratch);
+    let wide = lists.allocated_bytes();
+    hash.set_geometry(geometry(1.5));
+    hash.sort(&mut particles);
+    hash.build();
+    lists.rebuild_through(&hash, &particles.position, &mut scratch);
+    let pairs = lists.pair_count() * size_of::<u32>();
+    let tasks = lists.len().div_ceil(CHUNK);
+    // Each task's offsets (one more than its particles) and its entry in
+    // the lists' vector of tasks.
+    let offsets = (particles.len() + tasks) * size_of::<u32>() + tasks * 64;
+    let held = lists.allocated_bytes() - offsets;
+    assert!(
+        wide > 3 * held,
+        "lists of radius 2.5 {wide} B, of 1.5 {held} B"
+    );
+    // At most an eighth more than the pairs, and 64 entries a task.
+    assert!(
+        held <= pairs + pairs / 8 + 256 * tasks,
+        "lists hold {held} B for {pairs} B of pairs"
+    );
 }
 
 #[test]
