@@ -1,12 +1,16 @@
-//! Consumes a drop's particle positions and pressures and produces the
-//! figures the surface tension validation compares with analytic results:
-//! the drop's equivalent radius, the pressure at its core, its principal
-//! radii and sphericity, and the contact angle of a drop resting on a wall.
+//! Consumes a drop's particle positions, pressures and capillary forces and
+//! produces the figures the surface tension validation compares with
+//! analytic results: the drop's equivalent radius, the pressure a gauge
+//! would read at its core, its principal radii and sphericity, and the
+//! contact angle of a drop resting on a wall.
 
 use glam::{DMat3, DVec3};
 
+use crate::kernel::WendlandKernel;
 use crate::scene::{Scene, TensionModel};
 use crate::sim::Simulation;
+use crate::tension::SurfaceTension;
+use crate::tension::stress::colour_gradient;
 
 /// Water's surface tension (N/m) and density (kg/m^3), the validation's fluid.
 pub const WATER_SIGMA: f64 = 0.0728;
@@ -88,20 +92,20 @@ fn free_drop(
     (sim, n, r)
 }
 
-/// The mean of `measure` over `samples + 1` times evenly spread over the
-/// last third of `[0, until]` (s), advancing `sim` to each.
-fn late_mean(
+/// The mean of `measure`, value by value, over `samples + 1` times evenly
+/// spread over the last third of `[0, until]` (s), advancing `sim` to each.
+fn late_mean<const N: usize>(
     sim: &mut Simulation,
     until: f64,
     samples: usize,
-    mut measure: impl FnMut(&Simulation) -> f64,
-) -> f64 {
-    let mut sum = 0.0;
+    mut measure: impl FnMut(&Simulation) -> [f64; N],
+) -> [f64; N] {
+    let mut sum = [0.0; N];
     for k in 0..=samples {
         advance(sim, until * (2.0 + k as f64 / samples as f64) / 3.0);
-        sum += measure(sim);
+        sum.iter_mut().zip(measure(sim)).for_each(|(s, m)| *s += m);
     }
-    sum / (samples + 1) as f64
+    sum.map(|s| s / (samples + 1) as f64)
 }
 
 /// Advances `sim` to time `t` (s) and refreshes its densities.
@@ -126,29 +130,117 @@ pub struct Laplace {
     pub radius: f64,
     /// `2 sigma / R` (Pa).
     pub expected: f64,
-    /// The core's pressure over the last third of the run, minus the
-    /// cohesion's bulk pressure (Pa).
+    /// The pressure inside the drop a gauge would read, over the last
+    /// third of the run (Pa): the sum of the three parts below. Outside
+    /// there is nothing, so this is the jump.
     pub measured: f64,
-    /// The cohesion's bulk pressure `P_c` (Pa).
+    /// Its part from the equation of state (Pa).
+    pub state: f64,
+    /// Its part from the cohesion's pair forces, their virial (Pa,
+    /// negative: they pull).
+    pub cohesion: f64,
+    /// Its part from the surface stress, minus a third of its trace (Pa,
+    /// negative; zero where the colour is flat).
+    pub stress: f64,
+    /// The cohesion's bulk pressure of a uniform fluid at rest density,
+    /// `P_c` (Pa), which the virial above replaces.
     pub cohesion_pressure: f64,
+    /// The mean density of the particles the pressure was read over
+    /// (kg/m^3).
+    pub density: f64,
+}
+
+/// The pressure a gauge would read among the particles within `radius`
+/// of the drop's centre, in its three parts (Pa): the mean of the equation
+/// of state's pressure, the virial of the cohesion's pair forces,
+/// `(m / 6V) sum_i sum_j (x_i - x_j) . a_ij`, and the mean of minus a
+/// third of the surface stress's trace. (The stress enters the momentum
+/// balance as `-p I + Pi`, so its part of the pressure is `-tr(Pi) / 3`.)
+pub fn core_pressure_parts(sim: &Simulation, radius: f64) -> [f64; 3] {
+    let core = core(&sim.particles().position, radius);
+    let pressures = sim.pressures();
+    let count = core.len().max(1) as f64;
+    let state = core.iter().map(|&i| pressures[i] as f64).sum::<f64>() / count;
+    let Some(tension) = sim.tension() else {
+        return [state, 0.0, 0.0];
+    };
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let cohesion = sim.mass() as f64 * cohesion_virial(sim, tension, &core) / (6.0 * volume);
+    let stress = tension.stress_coefficient().map_or(0.0, |sigma| {
+        -stress_trace(sim, tension, sigma, &core) / (3.0 * count)
+    });
+    [state, cohesion, stress]
+}
+
+/// `sum_i sum_j (x_i - x_j) . a_ij` over the particles `core` and their
+/// neighbours, `a_ij` the cohesion's acceleration (m^2/s^2).
+fn cohesion_virial(sim: &Simulation, tension: &SurfaceTension, core: &[usize]) -> f64 {
+    let x = &sim.particles().position;
+    let lists = sim.neighbors();
+    core.iter()
+        .flat_map(|&i| lists.of(i).iter().map(move |&j| (i, j as usize)))
+        .map(|(i, j)| {
+            let d = (x[i] - x[j]).as_vec3();
+            let r2 = d.length_squared();
+            d.dot(tension.cohesion(d, r2, r2.sqrt())) as f64
+        })
+        .sum()
+}
+
+/// The sum of the surface stress's trace `tr(Pi) = 2 sigma |g|` (the
+/// projector on the tangent plane has trace 2) over the particles `core`
+/// (Pa).
+fn stress_trace(sim: &Simulation, tension: &SurfaceTension, sigma: f32, core: &[usize]) -> f64 {
+    let p = sim.particles();
+    let kernel = WendlandKernel::new(tension.support() as f32);
+    let lists = sim.neighbors();
+    core.iter()
+        .map(|&i| {
+            let g = colour_gradient(
+                p.position[i],
+                lists.of(i),
+                &p.position,
+                &p.density,
+                sim.mass(),
+                &kernel,
+            );
+            2.0 * sigma as f64 * g.length() as f64
+        })
+        .sum()
+}
+
+/// The particles of `positions` within `radius` of their centre.
+fn core(positions: &[DVec3], radius: f64) -> Vec<usize> {
+    let c = centre(positions);
+    (0..positions.len())
+        .filter(|&i| positions[i].distance(c) < radius)
+        .collect()
 }
 
 /// A drop of `radius` (m) at `spacing`, at rest without gravity, relaxed
 /// for `settle` capillary times: the pressure inside it within half its
-/// radius, averaged over the last third of the run, against `2 sigma / R`.
+/// radius ([`core_pressure_parts`]), averaged over the last third of the
+/// run, against `2 sigma / R`.
 pub fn laplace(model: TensionModel, radius: f64, spacing: f64, settle: f64) -> Laplace {
     let (mut sim, n, r) = free_drop(model, radius, spacing, 0.5);
     let until = settle * capillary_time(r);
-    let cohesion = sim.tension().map_or(0.0, |t| t.cohesion_pressure());
-    let core = late_mean(&mut sim, until, 30, |sim| {
-        core_pressure(&sim.particles().position, &sim.pressures(), 0.5 * r)
+    let [state, cohesion, stress, density] = late_mean(&mut sim, until, 30, |sim| {
+        let [state, cohesion, stress] = core_pressure_parts(sim, 0.5 * r);
+        let p = sim.particles();
+        let core = core(&p.position, 0.5 * r);
+        let density = core.iter().map(|&i| p.density[i] as f64).sum::<f64>();
+        [state, cohesion, stress, density / core.len().max(1) as f64]
     });
     Laplace {
         particles: n,
         radius: r,
         expected: 2.0 * WATER_SIGMA / r,
-        measured: core - cohesion,
-        cohesion_pressure: cohesion,
+        measured: state + cohesion + stress,
+        state,
+        cohesion,
+        stress,
+        cohesion_pressure: sim.tension().map_or(0.0, |t| t.cohesion_pressure()),
+        density,
     }
 }
 
@@ -161,19 +253,6 @@ pub fn equivalent_radius(count: usize, volume: f64) -> f64 {
 /// The mean centre of `positions`.
 pub fn centre(positions: &[DVec3]) -> DVec3 {
     positions.iter().copied().sum::<DVec3>() / positions.len().max(1) as f64
-}
-
-/// The mean of `pressures` over the particles within `radius` of the
-/// drop's centre (Pa): the pressure inside the drop, away from the
-/// surface layer whose kernel sums are truncated.
-pub fn core_pressure(positions: &[DVec3], pressures: &[f32], radius: f64) -> f64 {
-    let c = centre(positions);
-    let (sum, n) = positions
-        .iter()
-        .zip(pressures)
-        .filter(|(x, _)| x.distance(c) < radius)
-        .fold((0.0, 0usize), |(s, n), (_, &p)| (s + p as f64, n + 1));
-    sum / n.max(1) as f64
 }
 
 /// The drop's principal radii, smallest first (m): the semi-axes of the
@@ -458,11 +537,14 @@ pub fn wetting(
     let n = sim.particles().len();
     let r = equivalent_radius(n, sim.mass() as f64 / WATER_RHO);
     let until = times * capillary_time(r);
-    let angle = late_mean(&mut sim, until, 20, |sim| {
+    let [angle] = late_mean(&mut sim, until, 20, |sim| {
         let p = sim.particles();
         let m = sim.mass() as f64;
         let volume: f64 = p.density.iter().map(|&rho| m / rho as f64).sum();
-        cap_contact_angle(volume, height_above(&p.position, 1, floor, spacing))
+        [cap_contact_angle(
+            volume,
+            height_above(&p.position, 1, floor, spacing),
+        )]
     });
     Wetting {
         adhesion,

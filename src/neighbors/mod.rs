@@ -396,15 +396,23 @@ fn exact_chunk<K: CellKey, R: LookupRecorder>(
         }
         list.offsets.push(list.indices.len() as u32);
     }
+    if too_roomy(list.indices.capacity(), list.indices.len()) {
+        list.indices.shrink_to_fit();
+    }
+}
+
+/// True when a task's list of `len` entries should not keep a buffer of
+/// `capacity`: it holds more than an eighth more than it needs (the lists
+/// of a dropped skin, or of a flow that has spread out).
+fn too_roomy(capacity: usize, len: usize) -> bool {
+    capacity > len + len / 8 + 64
 }
 
 /// Copies `from` into `to`, which gets exactly its length when it must
-/// grow, or when it holds more than an eighth more than `from` needs (the
-/// lists of a dropped skin, or of a flow that has spread out): a fresh
-/// buffer, as growing or shrinking the old one would copy its stale
-/// contents.
+/// grow or is [`too_roomy`]: a fresh buffer, as growing or shrinking the
+/// old one would copy its stale contents.
 fn copy_exact(from: &[u32], to: &mut Vec<u32>) {
-    if to.capacity() < from.len() || to.capacity() > from.len() + from.len() / 8 + 64 {
+    if to.capacity() < from.len() || too_roomy(to.capacity(), from.len()) {
         *to = Vec::with_capacity(from.len());
     }
     to.clear();

@@ -728,8 +728,16 @@ fn lists_searched_again_with_a_smaller_radius_give_back_what_they_no_longer_need
     // A lattice searched with radius 2.5 (80 neighbours inside), then with
     // radius 1.5 (18): what a skin's lists hold, and what they need once
     // it is dropped.
+    // Cells of side `2h` take the blocked pass; of side `h` at radius 1.5
+    // they hold too few points for it, and take the plain one.
+    for cell_size in CELL_SIZES {
+        lists_shrink_after_a_smaller_radius(cell_size);
+    }
+}
+
+fn lists_shrink_after_a_smaller_radius(cell_size: CellSize) {
     let points = lattice(24, DVec3::splat(-12.0));
-    let geometry = |radius| CellGeometry::new(DVec3::ZERO, radius, CellSize::TwoH);
+    let geometry = |radius| CellGeometry::new(DVec3::ZERO, radius, cell_size);
     let mut hash = SpatialHash::new(geometry(2.5), TableConfig::default());
     let mut particles = Particles::at_rest(points);
     hash.sort(&mut particles);
@@ -757,7 +765,7 @@ fn lists_searched_again_with_a_smaller_radius_give_back_what_they_no_longer_need
     // At most an eighth more than the pairs, and 64 entries a task.
     assert!(
         held <= pairs + pairs / 8 + 256 * tasks,
-        "lists hold {held} B for {pairs} B of pairs"
+        "{cell_size:?}: lists hold {held} B for {pairs} B of pairs"
     );
 }
 

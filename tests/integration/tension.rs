@@ -6,32 +6,36 @@
 //! come from `cargo run --release -p sparsph-tools --bin tension`).
 
 use sparsph::measure::droplet;
-use sparsph::scene::TensionModel::{self, Pairwise, Stress};
+use sparsph::scene::TensionModel::{Pairwise, Stress};
 
 const SPACING: f64 = 0.001;
 
 /// A drop of 8 spacings' radius (2 176 particles) relaxed for 8 capillary
-/// times: the core's pressure over the cohesion's bulk pressure is
-/// `2 sigma / R` within 10 % (0.946 measured).
+/// times: the pressure a gauge would read in its core (the equation of
+/// state's, the cohesion's virial and the surface stress's part) is
+/// `2 sigma / R` within 10 % (0.926 measured).
 #[test]
 fn a_drop_at_rest_holds_laplaces_pressure_jump() {
-    assert_laplace_within_10_percent(Stress);
-}
-
-/// The same drop with the pair cohesion alone (`tension_model =
-/// "pairwise"`) holds the jump within 10 % too (0.945 measured).
-#[test]
-fn a_drop_under_the_pair_cohesion_alone_holds_laplaces_pressure_jump() {
-    assert_laplace_within_10_percent(Pairwise);
-}
-
-/// Laplace's jump of a drop of 8 spacings' radius relaxed for 8 capillary
-/// times under `model`, within 10 % of `2 sigma / R`.
-fn assert_laplace_within_10_percent(model: TensionModel) {
-    let l = droplet::laplace(model, 8.0 * SPACING, SPACING, 8.0);
+    let l = droplet::laplace(Stress, 8.0 * SPACING, SPACING, 8.0);
     let ratio = l.measured / l.expected;
-    eprintln!("Laplace, {model:?}, R = 8 spacings: {l:?}, ratio {ratio:.3}");
+    eprintln!("Laplace, R = 8 spacings: {l:?}, ratio {ratio:.3}");
     assert!((ratio - 1.0).abs() < 0.10, "{l:?}: ratio {ratio}");
+}
+
+/// The reading of the pressure checked against the closed form: in the
+/// core of a drop held by the pair cohesion alone (`tension_model =
+/// "pairwise"`), the virial of the pair forces is the bulk pressure `P_c`
+/// of a uniform fluid at the core's density, `P_c (rho / rho0)^2`, within
+/// 1 % (1.0003 measured). The drop's jump itself is 0.646 of `2 sigma / R`
+/// by this reading (ARCHITECTURE.md, "Surface tension").
+#[test]
+fn the_pair_cohesions_virial_in_a_drops_core_is_the_bulk_pressure_at_its_density() {
+    let l = droplet::laplace(Pairwise, 8.0 * SPACING, SPACING, 8.0);
+    let compressed = l.density / droplet::WATER_RHO;
+    let bulk = l.cohesion_pressure * compressed * compressed;
+    let ratio = -l.cohesion / bulk;
+    eprintln!("pairwise drop, R = 8 spacings: {l:?}, virial / bulk {ratio:.4}");
+    assert!((ratio - 1.0).abs() < 0.01, "{l:?}: virial / bulk {ratio}");
 }
 
 /// A cube of 1 000 particles without gravity or walls, pulled by its

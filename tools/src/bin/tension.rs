@@ -100,12 +100,16 @@ fn run_laplace(args: &Args) -> Vec<(f64, Laplace)> {
         let l = droplet::laplace(args.model.into(), r * s, s, 8.0);
         println!(
             "Laplace R = {r:>4} spacings ({:>6} particles): 2 sigma / R = {:.3} Pa, measured {:.3} Pa \
-             (core {:.1} minus P_c {:.1}), ratio {:.3}",
+             (state {:.2}, cohesion {:.2}, stress {:.2}; the state minus P_c {:.1} would read {:.3}), \
+             ratio {:.3}",
             l.particles,
             l.expected,
             l.measured,
-            l.measured + l.cohesion_pressure,
+            l.state,
+            l.cohesion,
+            l.stress,
             l.cohesion_pressure,
+            l.state - l.cohesion_pressure,
             l.measured / l.expected
         );
         out.push((r, l));
