@@ -1,6 +1,7 @@
 //! Consumes drops of water with surface tension and produces checks of the
 //! capillary forces against analytic results at a coarse resolution:
-//! Laplace's pressure jump, a cube rounding into a sphere, a deformed drop
+//! Laplace's pressure jump (and the reading of the pressure against the
+//! closed form of the cohesion's), a cube rounding into a sphere, a deformed drop
 //! that oscillates, total momentum kept to round-off, and contact angles
 //! that fall as the floor's adhesion rises (the full-resolution figures
 //! come from `cargo run --release -p sparsph-tools --bin tension`).
