@@ -98,7 +98,8 @@ impl Particles {
         // position.
         for axis in 0..3 {
             let buffer = scratch.slice::<f64>(n);
-            gather_axis(&self.position, axis, order, buffer);
+            let position = &self.position;
+            gather(order, buffer, |i| position[i][axis]);
             self.position
                 .par_chunks_mut(PERMUTE_CHUNK)
                 .zip(buffer.par_chunks(PERMUTE_CHUNK))
@@ -110,7 +111,8 @@ impl Particles {
             scratch: &mut Scratch,
         ) {
             let buffer = scratch.slice::<T>(order.len());
-            gather(field, order, buffer);
+            let source = &*field;
+            gather(order, buffer, |i| source[i]);
             field
                 .par_chunks_mut(PERMUTE_CHUNK)
                 .zip(buffer.par_chunks(PERMUTE_CHUNK))
@@ -177,25 +179,13 @@ impl Particles {
     }
 }
 
-/// `out[k] = source[order[k]]`, in parallel over slices of `order`.
-fn gather<T: Copy + Send + Sync>(source: &[T], order: &[u32], out: &mut [T]) {
+/// `out[k] = value(order[k])`, in parallel over slices of `order`.
+fn gather<T: Send>(order: &[u32], out: &mut [T], value: impl Fn(usize) -> T + Sync) {
     out.par_chunks_mut(PERMUTE_CHUNK)
         .zip(order.par_chunks(PERMUTE_CHUNK))
         .for_each(|(out, order)| {
             for (o, &i) in out.iter_mut().zip(order) {
-                *o = source[i as usize];
-            }
-        });
-}
-
-/// `out[k] = positions[order[k]][axis]`, in parallel over slices of
-/// `order`.
-fn gather_axis(positions: &[DVec3], axis: usize, order: &[u32], out: &mut [f64]) {
-    out.par_chunks_mut(PERMUTE_CHUNK)
-        .zip(order.par_chunks(PERMUTE_CHUNK))
-        .for_each(|(out, order)| {
-            for (o, &i) in out.iter_mut().zip(order) {
-                *o = positions[i as usize][axis];
+                *o = value(i as usize);
             }
         });
 }

@@ -150,14 +150,14 @@ pub struct Laplace {
     pub density: f64,
 }
 
-/// The pressure a gauge would read among the particles within `radius`
-/// of the drop's centre, in its three parts (Pa): the mean of the equation
-/// of state's pressure, the virial of the cohesion's pair forces,
+/// The pressure a gauge would read among the particles `core`, those
+/// within `radius` of the drop's centre ([`core`]), in its three parts
+/// (Pa): the mean of the equation of state's pressure, the virial of the
+/// cohesion's pair forces,
 /// `(m / 6V) sum_i sum_j (x_i - x_j) . a_ij`, and the mean of minus a
 /// third of the surface stress's trace. (The stress enters the momentum
 /// balance as `-p I + Pi`, so its part of the pressure is `-tr(Pi) / 3`.)
-pub fn core_pressure_parts(sim: &Simulation, radius: f64) -> [f64; 3] {
-    let core = core(&sim.particles().position, radius);
+pub fn core_pressure_parts(sim: &Simulation, core: &[usize], radius: f64) -> [f64; 3] {
     let pressures = sim.pressures();
     let count = core.len().max(1) as f64;
     let state = core.iter().map(|&i| pressures[i] as f64).sum::<f64>() / count;
@@ -165,9 +165,9 @@ pub fn core_pressure_parts(sim: &Simulation, radius: f64) -> [f64; 3] {
         return [state, 0.0, 0.0];
     };
     let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
-    let cohesion = sim.mass() as f64 * cohesion_virial(sim, tension, &core) / (6.0 * volume);
+    let cohesion = sim.mass() as f64 * cohesion_virial(sim, tension, core) / (6.0 * volume);
     let stress = tension.stress_coefficient().map_or(0.0, |sigma| {
-        -stress_trace(sim, tension, sigma, &core) / (3.0 * count)
+        -stress_trace(sim, tension, sigma, core) / (3.0 * count)
     });
     [state, cohesion, stress]
 }
@@ -210,7 +210,7 @@ fn stress_trace(sim: &Simulation, tension: &SurfaceTension, sigma: f32, core: &[
 }
 
 /// The particles of `positions` within `radius` of their centre.
-fn core(positions: &[DVec3], radius: f64) -> Vec<usize> {
+pub fn core(positions: &[DVec3], radius: f64) -> Vec<usize> {
     let c = centre(positions);
     (0..positions.len())
         .filter(|&i| positions[i].distance(c) < radius)
@@ -225,9 +225,9 @@ pub fn laplace(model: TensionModel, radius: f64, spacing: f64, settle: f64) -> L
     let (mut sim, n, r) = free_drop(model, radius, spacing, 0.5);
     let until = settle * capillary_time(r);
     let [state, cohesion, stress, density] = late_mean(&mut sim, until, 30, |sim| {
-        let [state, cohesion, stress] = core_pressure_parts(sim, 0.5 * r);
         let p = sim.particles();
         let core = core(&p.position, 0.5 * r);
+        let [state, cohesion, stress] = core_pressure_parts(sim, &core, 0.5 * r);
         let density = core.iter().map(|&i| p.density[i] as f64).sum::<f64>();
         [state, cohesion, stress, density / core.len().max(1) as f64]
     });

@@ -73,7 +73,7 @@ const COMPRESS: [([u32; LANES], usize); 1 << LANES] = {
 /// Every particle's position inside its cell, in cell units and `f32`
 /// (structure of arrays, padded with [`LANES`] - 1 far entries so that a
 /// block may start at any particle): `scaled(x) - floor(scaled(x))`. Held
-/// in the search's [`Scratch`], 12 bytes a particle of its 24.
+/// in the simulation's [`Scratch`], 12 bytes a particle.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Local<'a> {
     x: &'a [f32],
