@@ -339,12 +339,30 @@ pub struct Oscillation {
     pub crossings: usize,
     /// The largest relative deformation reached, `(a_max - a_min) / R`.
     pub amplitude: f64,
+    /// The drop's kinetic energy at the end over that of the mode given
+    /// to it: below 1 when viscosity takes the mode's energy, above 1 when
+    /// the particles' own motion has grown (the drop heats).
+    pub heating: f64,
 }
 
-/// A drop of `radius` (m) at `spacing` given the mode-2 potential flow
-/// `v = A (-x, -y, 2 z)`, `A = epsilon omega / 2` (a surface displacement
-/// of `epsilon P2` at Rayleigh's frequency `omega`), followed for
-/// `periods` of Rayleigh's period.
+/// Monaghan's viscosity while the drop oscillates: the scenes' default.
+/// The `stress` model heats a drop of 8 spacings below it: settled and
+/// left without a mode, its kinetic energy rose from 4e-9 J to 4.9e-6 J in
+/// 0.37 s at `alpha = 0.02` and to 1.7e-6 J in 0.55 s at 0.03, and fell
+/// back to 6e-8 J after a bump of 2e-7 J at 0.05 (ARCHITECTURE.md,
+/// "Surface tension"; at 16 spacings it heats at 0.05 too).
+pub const OSCILLATION_ALPHA: f64 = 0.05;
+
+/// Monaghan's viscosity and the capillary times of the settling that
+/// takes the fill's lattice sphere to a drop at rest before the mode is
+/// given.
+const SETTLING: (f64, f64) = (0.5, 3.0);
+
+/// A drop of `radius` (m) at `spacing`, settled ([`settled_drop`]), then
+/// given the mode-2 potential flow `v = A (-x, -y, 2 z)`, `A = epsilon
+/// omega / 2` (a surface displacement of `epsilon P2` at Rayleigh's
+/// frequency `omega`) on top of what motion is left, and followed for
+/// `periods` of Rayleigh's period at [`OSCILLATION_ALPHA`].
 pub fn rayleigh(
     model: TensionModel,
     radius: f64,
@@ -352,14 +370,17 @@ pub fn rayleigh(
     epsilon: f64,
     periods: f64,
 ) -> Oscillation {
-    let (mut sim, n, r) = free_drop(model, radius, spacing, 0.02);
+    let (mut sim, n, r) = settled_drop(model, radius, spacing, OSCILLATION_ALPHA);
     let expected =
         2.0 * std::f64::consts::PI * (WATER_RHO * r.powi(3) / (8.0 * WATER_SIGMA)).sqrt();
     let a = epsilon * (2.0 * std::f64::consts::PI / expected) / 2.0;
     let p = sim.particles_mut();
+    let c = centre(&p.position);
     for (v, x) in p.velocity.iter_mut().zip(&p.position) {
-        *v = (a * DVec3::new(-x.x, -x.y, 2.0 * x.z)).as_vec3();
+        let d = *x - c;
+        *v += (a * DVec3::new(-d.x, -d.y, 2.0 * d.z)).as_vec3();
     }
+    let given = sim.kinetic_energy();
     let samples = (periods * 60.0).ceil() as usize;
     let mut moment = Vec::with_capacity(samples + 1);
     let mut extent = (f64::INFINITY, 0.0f64);
@@ -367,12 +388,7 @@ pub fn rayleigh(
         let t = periods * expected * k as f64 / samples as f64;
         advance(&mut sim, t);
         let pos = &sim.particles().position;
-        let c = centre(pos);
-        let m = pos.iter().fold(0.0, |m, x| {
-            let d = *x - c;
-            m + d.z * d.z - 0.5 * (d.x * d.x + d.y * d.y)
-        });
-        moment.push((t, m / pos.len() as f64));
+        moment.push((t, mode_two_moment(pos)));
         let (radii, _) = principal_radii(pos);
         extent = (extent.0.min(radii[0]), extent.1.max(radii[2]));
     }
@@ -384,7 +400,41 @@ pub fn rayleigh(
         measured: crossing_period(&crossings),
         crossings: crossings.len(),
         amplitude: (extent.1 - extent.0) / r,
+        heating: sim.kinetic_energy() / given,
     }
+}
+
+/// A free drop ([`free_drop`]) of viscosity `alpha`, starting from where
+/// the same drop settled to after [`SETTLING`]: the fill's lattice sphere
+/// is not at rest under surface tension (its surface particles move in and
+/// the drop's density evens out), and that motion must not be taken for
+/// the mode's.
+fn settled_drop(
+    model: TensionModel,
+    radius: f64,
+    spacing: f64,
+    alpha: f64,
+) -> (Simulation, usize, f64) {
+    let (viscous, times) = SETTLING;
+    let (mut settling, n, r) = free_drop(model, radius, spacing, viscous);
+    advance(&mut settling, times * capillary_time(r));
+    let (mut sim, _, _) = free_drop(model, radius, spacing, alpha);
+    let (from, to) = (settling.particles(), sim.particles_mut());
+    assert_eq!(from.len(), n, "the settling drop lost particles");
+    to.position.copy_from_slice(&from.position);
+    to.velocity.copy_from_slice(&from.velocity);
+    (sim, n, r)
+}
+
+/// The mode-2 moment `<z^2> - (<x^2> + <y^2>) / 2` of `positions` about
+/// their centre (m^2).
+fn mode_two_moment(positions: &[DVec3]) -> f64 {
+    let c = centre(positions);
+    let sum = positions.iter().fold(0.0, |m, x| {
+        let d = *x - c;
+        m + d.z * d.z - 0.5 * (d.x * d.x + d.y * d.y)
+    });
+    sum / positions.len() as f64
 }
 
 /// The times the value of `series` (time, value) crosses zero, each found

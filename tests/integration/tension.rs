@@ -65,18 +65,23 @@ fn a_cube_of_fluid_rounds_into_a_sphere() {
     assert_eq!(c.lost, 0, "{c:?}");
 }
 
-/// A drop of 8 spacings' radius given a mode-2 flow oscillates: over 3 of
-/// Rayleigh's periods its mode-2 moment crosses zero at least 4 times, at
-/// a period between 0.9 and 1.6 times Rayleigh's (1.37 measured over 3
-/// periods, 1.48 over 2 at full resolution; the target of 10 % is not met). The pair cohesion alone swung back in a
-/// quarter of the period and stayed deformed (0.26).
+/// A drop of 8 spacings' radius, settled, then given a mode-2 flow at the
+/// default viscosity oscillates: over 3 of Rayleigh's periods its mode-2
+/// moment crosses zero at least 4 times, at a period between 0.6 and 1.1
+/// times Rayleigh's (0.70 measured; the target of 10 % is not met: the
+/// cohesion's stiffness shortens it), and viscosity takes energy out of the
+/// drop instead of the particles' motion growing. The pair cohesion alone
+/// swung back in a quarter of the period and stayed deformed (0.26); the
+/// drop given the mode straight from the fill's lattice at `alpha = 0.02`
+/// heated to 24 times the mode's energy and measured 1.37.
 #[test]
-fn a_deformed_drop_oscillates() {
+fn a_settled_drop_oscillates_and_does_not_heat() {
     let o = droplet::rayleigh(Stress, 8.0 * SPACING, SPACING, 0.1, 3.0);
     let ratio = o.measured / o.expected;
     eprintln!("Rayleigh: {o:?}, ratio {ratio:.3}");
     assert!(o.crossings >= 4, "{o:?}");
-    assert!(ratio > 0.9 && ratio < 1.6, "{o:?}: ratio {ratio}");
+    assert!(ratio > 0.6 && ratio < 1.1, "{o:?}: ratio {ratio}");
+    assert!(o.heating < 1.0, "{o:?}");
 }
 
 /// A drop of 5 spacings' radius on a floor of adhesion 0.2, 0.5 and 0.8:

@@ -130,7 +130,7 @@ fn run_cube(args: &Args) -> Relaxation {
     c
 }
 
-/// A mode-2 deformation of 10 % of a drop of `radius`, for 2 periods.
+/// A mode-2 deformation of 10 % of a settled drop of `radius`, for 2 periods.
 fn run_rayleigh(args: &Args) -> Oscillation {
     eprintln!("Rayleigh, R = {} spacings", args.radius);
     let o = droplet::rayleigh(
@@ -142,13 +142,14 @@ fn run_rayleigh(args: &Args) -> Oscillation {
     );
     println!(
         "Rayleigh R = {} spacings ({} particles): period {:.4} s, measured {:.4} s, ratio {:.3}, \
-         deformation {:.3}",
+         deformation {:.3}, kinetic energy at the end over the mode's {:.3}",
         args.radius,
         o.particles,
         o.expected,
         o.measured,
         o.measured / o.expected,
-        o.amplitude
+        o.amplitude,
+        o.heating
     );
     o
 }
