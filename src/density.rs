@@ -23,7 +23,7 @@ pub fn compute(
         let xi = positions[i];
         // The self term, r = 0.
         let mut sum = h2 * h2 * h2;
-        for &j in list {
+        for j in list {
             let r2 = (xi - positions[j as usize]).as_vec3().length_squared();
             // Lists kept with a skin hold pairs beyond `h`: they add +0.
             let z = (h2 - r2).max(0.0);
@@ -51,14 +51,14 @@ pub fn summation(
     neighbors.gather(density, |i, list| {
         let xi = positions[i];
         let mut sum = self_term;
-        for &j in list {
+        for j in list {
             let r2 = (xi - positions[j as usize]).as_vec3().length_squared();
             if r2 < kernel.radius_squared {
                 sum += kernel.value(r2.sqrt());
             }
         }
         for mirror in MirrorImages::near(xi, walls, support as f64).iter() {
-            for j in list.iter().map(|&j| j as usize).chain([i]) {
+            for j in list.into_iter().map(|j| j as usize).chain([i]) {
                 let r = (xi - mirror.position(positions[j])).as_vec3().length();
                 if r < support {
                     sum += kernel.value(r);

@@ -13,7 +13,7 @@ use glam::{DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
 use crate::kernel::{CourseKernel, WendlandKernel};
-use crate::neighbors::{MirrorImages, NeighborLists};
+use crate::neighbors::{MirrorImages, NeighborLists, Neighbors};
 use crate::scene::Plane;
 use crate::tension::SurfaceTension;
 
@@ -71,7 +71,7 @@ pub fn compute(
         let vi = input.velocity[i];
         let rho_i = input.density[i];
         let mut a = force.gravity;
-        for &j in list {
+        for j in list {
             let j = j as usize;
             let d = (xi - input.position[j]).as_vec3();
             let r2 = d.length_squared();
@@ -198,7 +198,7 @@ pub fn wcsph(
         let rho_i = input.density[i];
         let pi_over = pressure_terms[i];
         let mut a = force.gravity;
-        for &j in list {
+        for j in list {
             let j = j as usize;
             a += pair(
                 xi,
@@ -211,7 +211,7 @@ pub fn wcsph(
             );
         }
         for mirror in MirrorImages::near(xi, &force.walls, support).iter() {
-            for j in list.iter().map(|&j| j as usize).chain([i]) {
+            for j in list.into_iter().map(|j| j as usize).chain([i]) {
                 let xj = mirror.position(input.position[j]);
                 let vj = mirror.velocity(input.velocity[j]);
                 a += pair(xi, vi, pi_over, rho_i, xj, vj, j);
@@ -235,12 +235,12 @@ fn capillary(
     stress: &[Mat3],
     force: &WcsphForce,
     position: &[DVec3],
-    (i, list): (usize, &[u32]),
+    (i, list): (usize, Neighbors<'_>),
 ) -> Vec3 {
     let kernel = &force.kernel;
     let xi = position[i];
     let si = stress.get(i).copied();
-    for &j in list {
+    for j in list {
         let j = j as usize;
         let d = (xi - position[j]).as_vec3();
         let r2 = d.length_squared();

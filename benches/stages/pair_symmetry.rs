@@ -25,7 +25,7 @@ fn half_lists(lists: &NeighborLists) -> (Csr, Csr) {
     };
     for i in 0..n {
         half.indices
-            .extend(lists.of(i).iter().filter(|&&j| j as usize > i));
+            .extend(lists.of(i).into_iter().filter(|&j| j as usize > i));
         half.offsets.push(half.indices.len() as u32);
     }
     let mut slot_of = std::collections::HashMap::with_capacity(half.indices.len());
@@ -39,7 +39,7 @@ fn half_lists(lists: &NeighborLists) -> (Csr, Csr) {
         indices: Vec::new(),
     };
     for i in 0..n {
-        for &j in lists.of(i) {
+        for j in lists.of(i) {
             let key = if j as usize > i {
                 (i as u32, j)
             } else {

@@ -25,8 +25,12 @@ fn relabelled(lists: &NeighborLists, order: &[u32]) -> Csr {
         indices: Vec::with_capacity(lists.pair_count()),
     };
     for &i in order {
-        csr.indices
-            .extend(lists.of(i as usize).iter().map(|&j| inverse[j as usize]));
+        csr.indices.extend(
+            lists
+                .of(i as usize)
+                .into_iter()
+                .map(|j| inverse[j as usize]),
+        );
         csr.offsets.push(csr.indices.len() as u32);
     }
     csr

@@ -16,7 +16,7 @@ fn density_f64(lists: &NeighborLists, x: &[DVec3], h2: f32, scale: f32, out: &mu
     lists.gather(out, |i, list| {
         let xi = x[i];
         let mut sum = h2 * h2 * h2;
-        for &j in list {
+        for j in list {
             let r2 = (xi - x[j as usize]).as_vec3().length_squared();
             let z = h2 - r2;
             sum += z * z * z;
@@ -30,7 +30,7 @@ fn density_f32(lists: &NeighborLists, x: &[Vec3], h2: f32, scale: f32, out: &mut
     lists.gather(out, |i, list| {
         let xi = x[i];
         let mut sum = h2 * h2 * h2;
-        for &j in list {
+        for j in list {
             let r2 = (xi - x[j as usize]).length_squared();
             let z = h2 - r2;
             sum += z * z * z;

@@ -620,7 +620,7 @@ mod tests {
                 halo_of(&sim, &loads, &partition, r).into_iter().collect();
             assert_eq!(halo.len() as u64, report.per_rank[r].halo, "rank {r}");
             for i in (0..rank_of.len()).filter(|&i| rank_of[i] == r as u32) {
-                for &j in sim.neighbors().of(i) {
+                for j in sim.neighbors().of(i) {
                     let foreign = rank_of[j as usize] != r as u32;
                     assert!(
                         !foreign || halo.contains(&j),

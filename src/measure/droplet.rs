@@ -178,7 +178,7 @@ fn cohesion_virial(sim: &Simulation, tension: &SurfaceTension, core: &[usize]) -
     let x = &sim.particles().position;
     let lists = sim.neighbors();
     core.iter()
-        .flat_map(|&i| lists.of(i).iter().map(move |&j| (i, j as usize)))
+        .flat_map(|&i| lists.of(i).into_iter().map(move |j| (i, j as usize)))
         .map(|(i, j)| {
             let d = (x[i] - x[j]).as_vec3();
             let r2 = d.length_squared();

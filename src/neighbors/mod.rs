@@ -8,8 +8,11 @@ use std::ops::Range;
 use glam::DVec3;
 use rayon::prelude::*;
 
+mod packed;
 mod pass;
 
+use packed::{ChunkLists, with_flat};
+pub use packed::{NeighborIter, Neighbors};
 use pass::{Local, MIN_OCCUPANCY, Pass};
 
 use crate::particles::Scratch;
@@ -351,9 +354,10 @@ pub fn skin_travel(h: f64, skin: f64) -> f64 {
 /// then read by the density and force stages.
 ///
 /// Particles are split into tasks of [`CHUNK`] consecutive (cell-sorted)
-/// particles; each task owns its lists in compressed sparse row form, so the
-/// lists are built in parallel without locks and kept between steps without
-/// reallocating. The neighbours of particle `i` (itself excluded) are in the
+/// particles; each task owns its lists in compressed sparse row form, packed
+/// as 16-bit differences ([`Neighbors`]), so the lists are built in
+/// parallel without locks and kept between steps without reallocating. The
+/// neighbours of particle `i` (itself excluded) are in the
 /// fixed stencil order, then particle order, so every sum over them has the
 /// same order on any number of threads.
 #[derive(Clone, Debug, Default)]
@@ -366,8 +370,8 @@ pub struct NeighborLists {
 }
 
 /// The lists of particles `range` by the plain search: every candidate of
-/// the stencil through [`within`], one at a time, pushed straight into the
-/// task's buffer (which keeps its capacity between steps). Used when cells
+/// the stencil through [`within`], one at a time, pushed into the thread's
+/// buffer for a task (which keeps its capacity between steps), then packed. Used when cells
 /// hold fewer than `MIN_OCCUPANCY` particles on average (blocks would be
 /// mostly padding), and when some key was clamped (only non-finite or
 /// escaped positions), where cell-local coordinates and the reach of a
@@ -383,47 +387,23 @@ fn exact_chunk<K: CellKey, R: LookupRecorder>(
     list.offsets.clear();
     list.offsets.reserve_exact(range.len() + 1);
     list.offsets.push(0);
-    list.indices.clear();
-    let mut cache = StencilCache::default();
-    for i in range {
-        let xi = positions[i];
-        for r in cache.candidates_recording(hash, hash.keys()[i], xi, recorder) {
-            for j in r.clone() {
-                if j as usize != i && within(xi, positions[j as usize], r2).is_some() {
-                    list.indices.push(j);
+    let first = range.start;
+    with_flat(|flat| {
+        flat.clear();
+        let mut cache = StencilCache::default();
+        for i in range {
+            let xi = positions[i];
+            for r in cache.candidates_recording(hash, hash.keys()[i], xi, recorder) {
+                for j in r.clone() {
+                    if j as usize != i && within(xi, positions[j as usize], r2).is_some() {
+                        flat.push(j);
+                    }
                 }
             }
+            list.offsets.push(flat.len() as u32);
         }
-        list.offsets.push(list.indices.len() as u32);
-    }
-    if too_roomy(list.indices.capacity(), list.indices.len()) {
-        list.indices.shrink_to_fit();
-    }
-}
-
-/// True when a task's list of `len` entries should not keep a buffer of
-/// `capacity`: it holds more than an eighth more than it needs (the lists
-/// of a dropped skin, or of a flow that has spread out).
-fn too_roomy(capacity: usize, len: usize) -> bool {
-    capacity > len + len / 8 + 64
-}
-
-/// Copies `from` into `to`, which gets exactly its length when it must
-/// grow or is [`too_roomy`]: a fresh buffer, as growing or shrinking the
-/// old one would copy its stale contents.
-fn copy_exact(from: &[u32], to: &mut Vec<u32>) {
-    if to.capacity() < from.len() || too_roomy(to.capacity(), from.len()) {
-        *to = Vec::with_capacity(from.len());
-    }
-    to.clear();
-    to.extend_from_slice(from);
-}
-
-#[derive(Clone, Debug, Default)]
-struct ChunkLists {
-    /// `offsets[k]..offsets[k + 1]` index `indices` for local particle `k`.
-    offsets: Vec<u32>,
-    indices: Vec<u32>,
+        list.pack(first, flat);
+    });
 }
 
 impl NeighborLists {
@@ -530,24 +510,21 @@ impl NeighborLists {
 
     /// Calls `visit(i, neighbours_of_i)` for every particle in parallel and
     /// stores the result in `out[i]`.
-    pub fn gather<T: Send>(&self, out: &mut [T], visit: impl Fn(usize, &[u32]) -> T + Sync) {
+    pub fn gather<T: Send>(&self, out: &mut [T], visit: impl Fn(usize, Neighbors<'_>) -> T + Sync) {
         assert_eq!(out.len(), self.len, "lists built for other particles");
         out.par_chunks_mut(CHUNK)
             .zip(self.chunks.par_iter())
             .enumerate()
             .for_each(|(c, (chunk, list))| {
                 for (k, o) in chunk.iter_mut().enumerate() {
-                    let range = list.offsets[k] as usize..list.offsets[k + 1] as usize;
-                    *o = visit(c * CHUNK + k, &list.indices[range]);
+                    *o = visit(c * CHUNK + k, list.of(c * CHUNK, k));
                 }
             });
     }
 
     /// The neighbours of particle `i`.
-    pub fn of(&self, i: usize) -> &[u32] {
-        let list = &self.chunks[i / CHUNK];
-        let k = i % CHUNK;
-        &list.indices[list.offsets[k] as usize..list.offsets[k + 1] as usize]
+    pub fn of(&self, i: usize) -> Neighbors<'_> {
+        self.chunks[i / CHUNK].of(i - i % CHUNK, i % CHUNK)
     }
 
     /// Number of particles.
@@ -562,14 +539,14 @@ impl NeighborLists {
 
     /// Number of directed pairs.
     pub fn pair_count(&self) -> usize {
-        self.chunks.iter().map(|c| c.indices.len()).sum()
+        self.chunks.iter().map(ChunkLists::pairs).sum()
     }
 
     /// Bytes held by the lists.
     pub fn allocated_bytes(&self) -> usize {
         self.chunks
             .iter()
-            .map(|c| (c.offsets.capacity() + c.indices.capacity()) * size_of::<u32>())
+            .map(ChunkLists::allocated_bytes)
             .sum::<usize>()
             + self.chunks.capacity() * size_of::<ChunkLists>()
             + self.scratch.allocated_bytes()

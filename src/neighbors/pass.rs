@@ -9,7 +9,8 @@ use std::ops::Range;
 use glam::{DVec3, Vec4};
 use rayon::prelude::*;
 
-use super::{CHUNK, ChunkLists, StencilCache, copy_exact, next_along_x, within};
+use super::packed::{ChunkLists, with_flat};
+use super::{CHUNK, StencilCache, next_along_x, within};
 use crate::hash::stats::LookupRecorder;
 use crate::hash::{CellGeometry, CellHash, CellKey, OFFSETS, floor};
 use crate::particles::Scratch;
@@ -283,12 +284,6 @@ pub(super) struct Pass<'a, K: CellKey> {
     unsure: f32,
 }
 
-thread_local! {
-    /// Each worker's lists of the task at hand, before they are copied out
-    /// at their exact length; kept between rebuilds.
-    static SCRATCH: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
 impl<'a, K: CellKey> Pass<'a, K> {
     /// The pass over `positions` (cell-sorted by `hash`), whose cell-local
     /// coordinates `local` holds.
@@ -315,7 +310,7 @@ impl<'a, K: CellKey> Pass<'a, K> {
         list: &mut ChunkLists,
         recorder: &mut R,
     ) {
-        SCRATCH.with_borrow_mut(|out| self.chunk(range, list, out, recorder));
+        with_flat(|out| self.chunk(range, list, out, recorder));
     }
 
     /// Writes the lists of particles `range` (one task) into `list`, with
@@ -360,7 +355,7 @@ impl<'a, K: CellKey> Pass<'a, K> {
             }
             run = end;
         }
-        copy_exact(&out[..len], &mut list.indices);
+        list.pack(range.start, &out[..len]);
     }
 
     /// The mask of stencil cells particle `i` searches: those whose box is

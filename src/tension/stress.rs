@@ -33,14 +33,14 @@ use crate::neighbors::NeighborLists;
 /// particle at `xi` over its neighbours `list`; zero inside a uniform fluid.
 pub fn colour_gradient(
     xi: DVec3,
-    list: &[u32],
+    list: impl IntoIterator<Item = u32>,
     positions: &[DVec3],
     density: &[f32],
     mass: f32,
     kernel: &WendlandKernel,
 ) -> Vec3 {
     let mut g = Vec3::ZERO;
-    for &j in list {
+    for j in list {
         let j = j as usize;
         let d = (xi - positions[j]).as_vec3();
         let r2 = d.length_squared();
@@ -167,11 +167,25 @@ mod tests {
         let density = vec![1000.0f32; points.len()];
         let at = |i: i32, j: i32, k: i32| ((i * 7 + j) * 7 + k) as usize;
         let inside = at(3, 3, 3);
-        let g = colour_gradient(points[inside], &all, &points, &density, 1e-6, &kernel);
+        let g = colour_gradient(
+            points[inside],
+            all.iter().copied(),
+            &points,
+            &density,
+            1e-6,
+            &kernel,
+        );
         assert!(g.length() < 1e-3, "{g}");
         // The middle of the face x = 0: the gradient points along +x.
         let face = at(0, 3, 3);
-        let g = colour_gradient(points[face], &all, &points, &density, 1e-6, &kernel);
+        let g = colour_gradient(
+            points[face],
+            all.iter().copied(),
+            &points,
+            &density,
+            1e-6,
+            &kernel,
+        );
         assert!(
             g.x > 100.0 && g.y.abs() < 1e-3 * g.x && g.z.abs() < 1e-3 * g.x,
             "{g}"
@@ -219,7 +233,16 @@ mod tests {
         // down to where the block's bottom face is out of reach.
         let column = (4..n).map(|k| ((4 * n + 4) * n + k) as usize);
         let direct: f64 = column
-            .map(|i| colour_gradient(points[i], &all, &points, &density, mass, &kernel))
+            .map(|i| {
+                colour_gradient(
+                    points[i],
+                    all.iter().copied(),
+                    &points,
+                    &density,
+                    mass,
+                    &kernel,
+                )
+            })
             .map(|g| g.length() as f64 * s)
             .sum();
         let j = free_surface_integral(&kernel, s);

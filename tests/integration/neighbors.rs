@@ -96,7 +96,7 @@ fn hash_pairs_with(
     assert_lists_in_stencil_then_particle_order(hash, &particles.position, lists);
     let mut pairs = Vec::with_capacity(lists.pair_count());
     for i in 0..particles.len() {
-        for &j in lists.of(i) {
+        for j in lists.of(i) {
             pairs.push((particles.id[i], particles.id[j as usize]));
         }
     }
@@ -122,7 +122,7 @@ fn assert_lists_in_stencil_then_particle_order(
         if !x.is_finite() {
             continue;
         }
-        let order: Vec<(i64, u32)> = lists.of(i).iter().map(|&j| (slot(i, j), j)).collect();
+        let order: Vec<(i64, u32)> = lists.of(i).into_iter().map(|j| (slot(i, j), j)).collect();
         assert!(
             order.is_sorted(),
             "the list of particle {i} is not in stencil then particle order: {order:?}"
