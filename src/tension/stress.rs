@@ -166,26 +166,20 @@ mod tests {
         let all = everyone(&points);
         let density = vec![1000.0f32; points.len()];
         let at = |i: i32, j: i32, k: i32| ((i * 7 + j) * 7 + k) as usize;
-        let inside = at(3, 3, 3);
-        let g = colour_gradient(
-            points[inside],
-            all.iter().copied(),
-            &points,
-            &density,
-            1e-6,
-            &kernel,
-        );
+        let gradient_at = |i: usize| {
+            colour_gradient(
+                points[i],
+                all.iter().copied(),
+                &points,
+                &density,
+                1e-6,
+                &kernel,
+            )
+        };
+        let g = gradient_at(at(3, 3, 3));
         assert!(g.length() < 1e-3, "{g}");
         // The middle of the face x = 0: the gradient points along +x.
-        let face = at(0, 3, 3);
-        let g = colour_gradient(
-            points[face],
-            all.iter().copied(),
-            &points,
-            &density,
-            1e-6,
-            &kernel,
-        );
+        let g = gradient_at(at(0, 3, 3));
         assert!(
             g.x > 100.0 && g.y.abs() < 1e-3 * g.x && g.z.abs() < 1e-3 * g.x,
             "{g}"
