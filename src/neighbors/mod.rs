@@ -371,11 +371,11 @@ pub struct NeighborLists {
 
 /// The lists of particles `range` by the plain search: every candidate of
 /// the stencil through [`within`], one at a time, pushed into the thread's
-/// buffer for a task (which keeps its capacity between steps), then packed. Used when cells
-/// hold fewer than `MIN_OCCUPANCY` particles on average (blocks would be
-/// mostly padding), and when some key was clamped (only non-finite or
-/// escaped positions), where cell-local coordinates and the reach of a
-/// cell's box mean nothing.
+/// buffer for a task (which keeps its capacity between steps), then packed.
+/// Used when cells hold fewer than `MIN_OCCUPANCY` particles on average
+/// (blocks would be mostly padding), and when some key was clamped (only
+/// non-finite or escaped positions), where cell-local coordinates and the
+/// reach of a cell's box mean nothing.
 fn exact_chunk<K: CellKey, R: LookupRecorder>(
     hash: &CellHash<K>,
     positions: &[DVec3],
@@ -384,9 +384,7 @@ fn exact_chunk<K: CellKey, R: LookupRecorder>(
     recorder: &mut R,
 ) {
     let r2 = (hash.geometry.radius as f32).powi(2);
-    list.offsets.clear();
-    list.offsets.reserve_exact(range.len() + 1);
-    list.offsets.push(0);
+    list.begin(range.len());
     let first = range.start;
     with_flat(|flat| {
         flat.clear();
@@ -400,7 +398,7 @@ fn exact_chunk<K: CellKey, R: LookupRecorder>(
                     }
                 }
             }
-            list.offsets.push(flat.len() as u32);
+            list.end(flat.len());
         }
         list.pack(first, flat);
     });

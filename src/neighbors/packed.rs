@@ -38,13 +38,28 @@ pub(super) fn too_roomy(capacity: usize, len: usize) -> bool {
 #[derive(Clone, Debug, Default)]
 pub(super) struct ChunkLists {
     /// `offsets[k]..offsets[k + 1]` index `words` for local particle `k`.
-    pub(super) offsets: Vec<u32>,
+    offsets: Vec<u32>,
     words: Vec<i16>,
     /// Directed pairs held.
     pairs: usize,
 }
 
 impl ChunkLists {
+    /// Starts the lists of a task of `count` particles: until
+    /// [`ChunkLists::pack`], each [`ChunkLists::end`] marks where one
+    /// particle's list ends in the task's unpacked buffer.
+    pub(super) fn begin(&mut self, count: usize) {
+        self.offsets.clear();
+        self.offsets.reserve_exact(count + 1);
+        self.offsets.push(0);
+    }
+
+    /// The next particle's list ends at `len` in the unpacked buffer.
+    #[inline]
+    pub(super) fn end(&mut self, len: usize) {
+        self.offsets.push(len as u32);
+    }
+
     /// Packs `flat`, the lists of the task's particles from global index
     /// `first` on, one after the other; `offsets` holds where each ends in
     /// `flat` on entry and in the packed words on return. The words keep

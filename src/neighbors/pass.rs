@@ -329,9 +329,7 @@ impl<'a, K: CellKey> Pass<'a, K> {
         recorder: &mut R,
     ) {
         let keys = &self.hash.keys()[range.clone()];
-        list.offsets.clear();
-        list.offsets.reserve_exact(range.len() + 1);
-        list.offsets.push(0);
+        list.begin(range.len());
         let mut len = 0usize;
         let mut cache = StencilCache::default();
         let mut boxes = StencilBoxes::default();
@@ -351,7 +349,7 @@ impl<'a, K: CellKey> Pass<'a, K> {
                 }
                 let cells = self.reachable(i, &boxes);
                 len = self.append(i, cells, around, out, len);
-                list.offsets.push(len as u32);
+                list.end(len);
             }
             run = end;
         }
