@@ -401,18 +401,6 @@ fn write_checkpoint(
     frame: u32,
     sim: &Simulation,
 ) -> Result<()> {
-    write_state(scene, out, settings, frame, &sim.state())
-}
-
-/// Writes `state` as the checkpoint after `frame` and removes all but the
-/// newest two.
-pub(crate) fn write_state(
-    scene: &Scene,
-    out: &Path,
-    settings: &RunSettings,
-    frame: u32,
-    state: &crate::sim::SimState,
-) -> Result<()> {
     let path = out.join(checkpoint::file_name(&scene.name, frame));
     checkpoint::write(
         &path,
@@ -420,7 +408,8 @@ pub(crate) fn write_state(
         settings.options,
         settings.checkpoint_every,
         frame,
-        state,
+        sim.particles(),
+        sim.clock(),
     )?;
     prune_checkpoints(out, &scene.name)
 }

@@ -29,7 +29,7 @@ use crate::run::{
     write_moving_solids, write_solids,
 };
 use crate::scene::Scene;
-use crate::sim::{SimState, Simulation};
+use crate::sim::Simulation;
 
 /// How a distributed run is driven.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -264,10 +264,6 @@ fn checkpoint<C: Comm>(
     let mut particles = p.clone();
     particles.retain(&mine);
     let count = particles.len() as u64;
-    let state = SimState {
-        particles,
-        clock: sim.clock(),
-    };
     let file = checkpoint::piece_file_name(&scene.name, frame, rank.rank());
     let options = OutputOptions::default();
     let written = checkpoint::write(
@@ -276,7 +272,8 @@ fn checkpoint<C: Comm>(
         options,
         settings.checkpoint_every,
         frame,
-        &state,
+        &particles,
+        sim.clock(),
     );
     let crc = agree_on(rank.comm(), written)?;
     let mut record = count.to_le_bytes().to_vec();

@@ -11,16 +11,21 @@
 
 use super::morton::CellKey;
 
-/// Reusable buffers of the incremental sort. The full sort's two buffers
-/// of (key, index) pairs (32 bytes per key) are allocated by each call and
-/// freed at its end rather than kept: a full sort of the particles is rare
-/// (the first, and after removals or large moves), and holding them would
-/// cost a hash an eighth of its memory on the 10^6-point lattice.
+/// Reusable buffers of the incremental sort, its radix sort's two buffers
+/// of (key, index) pairs among them (kept, so that a step's sort of the
+/// moved keys does not leave the allocator a hole of a new size each step).
+/// The full sort's two buffers (32 bytes per key) are allocated by each
+/// call and freed at its end rather than kept: a full sort of the particles
+/// is rare (the first, and after removals or large moves), and holding
+/// them would cost a hash an eighth of its memory on the 10^6-point
+/// lattice.
 #[derive(Clone, Debug)]
 pub struct KeySorter<K: CellKey = u64> {
     moved_keys: Vec<K>,
     moved_ties: Vec<u32>,
     moved_order: Vec<u32>,
+    moved_pairs: Vec<(K, u32)>,
+    moved_scratch: Vec<(K, u32)>,
 }
 
 impl<K: CellKey> Default for KeySorter<K> {
@@ -29,6 +34,8 @@ impl<K: CellKey> Default for KeySorter<K> {
             moved_keys: Vec::new(),
             moved_ties: Vec::new(),
             moved_order: Vec::new(),
+            moved_pairs: Vec::new(),
+            moved_scratch: Vec::new(),
         }
     }
 }
@@ -48,41 +55,7 @@ impl<K: CellKey> KeySorter<K> {
     /// eight (or sixteen for wide keys), and the ties of 10^7 particles
     /// three more.
     pub fn sort(&mut self, keys: &mut [K], ties: &[u32], order: &mut Vec<u32>) -> bool {
-        let n = keys.len();
-        assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
-        assert_eq!(ties.len(), n, "one tie per key");
-        order.clear();
-        order.extend(0..n as u32);
-        if in_order(keys, ties) {
-            return false;
-        }
-        let mut pairs: Vec<(K, u32)> = keys.iter().copied().zip(0..n as u32).collect();
-        let mut scratch = vec![(K::ZERO, 0); n];
-        // Least significant first: the ties, then the keys.
-        let tie_varying = varying_bits(ties.iter().map(|&t| t as u64));
-        for shift in (0..u32::BITS).step_by(DIGIT_BITS as usize) {
-            if (tie_varying >> shift) & (BUCKETS as u64 - 1) != 0 {
-                let digit =
-                    |&(_, i): &(K, u32)| (ties[i as usize] >> shift) as usize & (BUCKETS - 1);
-                radix_pass(&mut pairs, &mut scratch, digit);
-            }
-        }
-        let (all_or, all_and) = keys
-            .iter()
-            .fold((K::ZERO, !K::ZERO), |(o, a), &k| (o | k, a & k));
-        let varying = all_or ^ all_and;
-        for shift in (0..K::BITS).step_by(DIGIT_BITS as usize) {
-            if (varying >> shift).low_u64() & (BUCKETS as u64 - 1) != 0 {
-                let digit = |&(k, _): &(K, u32)| ((k >> shift).low_u64() as usize) & (BUCKETS - 1);
-                radix_pass(&mut pairs, &mut scratch, digit);
-            }
-        }
-        for ((k, o), &(key, index)) in keys.iter_mut().zip(order.iter_mut()).zip(&pairs) {
-            *k = key;
-            *o = index;
-        }
-        debug_assert!(keys.is_sorted());
-        true
+        radix_sort(keys, ties, order, &mut Vec::new(), &mut Vec::new())
     }
 
     /// Like [`KeySorter::sort`] (same `keys` and `order` afterwards), for
@@ -132,7 +105,13 @@ impl<K: CellKey> KeySorter<K> {
         moved_ties.clear();
         moved_ties.extend(moved.iter().map(|&m| ties[m as usize]));
         let mut moved_order = std::mem::take(&mut self.moved_order);
-        self.sort(&mut moved_keys, &moved_ties, &mut moved_order);
+        radix_sort(
+            &mut moved_keys,
+            &moved_ties,
+            &mut moved_order,
+            &mut self.moved_pairs,
+            &mut self.moved_scratch,
+        );
         // Now `moved_keys` is sorted and `moved_order` holds the indices.
         for t in moved_order.iter_mut() {
             *t = moved[*t as usize];
@@ -178,7 +157,55 @@ impl<K: CellKey> KeySorter<K> {
     pub fn allocated_bytes(&self) -> usize {
         self.moved_keys.capacity() * size_of::<K>()
             + (self.moved_ties.capacity() + self.moved_order.capacity()) * size_of::<u32>()
+            + (self.moved_pairs.capacity() + self.moved_scratch.capacity()) * size_of::<(K, u32)>()
     }
+}
+
+/// The radix sort of [`KeySorter::sort`], through the buffers `pairs` and
+/// `scratch` (grown to the keys' count).
+fn radix_sort<K: CellKey>(
+    keys: &mut [K],
+    ties: &[u32],
+    order: &mut Vec<u32>,
+    pairs: &mut Vec<(K, u32)>,
+    scratch: &mut Vec<(K, u32)>,
+) -> bool {
+    let n = keys.len();
+    assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
+    assert_eq!(ties.len(), n, "one tie per key");
+    order.clear();
+    order.extend(0..n as u32);
+    if in_order(keys, ties) {
+        return false;
+    }
+    pairs.clear();
+    pairs.extend(keys.iter().copied().zip(0..n as u32));
+    scratch.clear();
+    scratch.resize(n, (K::ZERO, 0));
+    // Least significant first: the ties, then the keys.
+    let tie_varying = varying_bits(ties.iter().map(|&t| t as u64));
+    for shift in (0..u32::BITS).step_by(DIGIT_BITS as usize) {
+        if (tie_varying >> shift) & (BUCKETS as u64 - 1) != 0 {
+            let digit = |&(_, i): &(K, u32)| (ties[i as usize] >> shift) as usize & (BUCKETS - 1);
+            radix_pass(pairs, scratch, digit);
+        }
+    }
+    let (all_or, all_and) = keys
+        .iter()
+        .fold((K::ZERO, !K::ZERO), |(o, a), &k| (o | k, a & k));
+    let varying = all_or ^ all_and;
+    for shift in (0..K::BITS).step_by(DIGIT_BITS as usize) {
+        if (varying >> shift).low_u64() & (BUCKETS as u64 - 1) != 0 {
+            let digit = |&(k, _): &(K, u32)| ((k >> shift).low_u64() as usize) & (BUCKETS - 1);
+            radix_pass(pairs, scratch, digit);
+        }
+    }
+    for ((k, o), &(key, index)) in keys.iter_mut().zip(order.iter_mut()).zip(pairs.iter()) {
+        *k = key;
+        *o = index;
+    }
+    debug_assert!(keys.is_sorted());
+    true
 }
 
 /// True when `keys` and `ties` are in (key, tie) order.

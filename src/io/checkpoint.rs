@@ -17,6 +17,8 @@
 //!   densities (`n` `f32`), ids (`n` `u32`);
 //! - `u32` CRC-32 of every byte before it.
 
+use std::fs::File;
+use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 use glam::{DVec3, Vec3};
@@ -79,119 +81,171 @@ pub fn manifest_file_name(name: &str, frame: u32) -> String {
     format!("{name}_checkpoint_{frame:04}.json")
 }
 
-/// Writes the checkpoint of `state` after frame `frame` into `path`,
-/// atomically: a crash leaves the old file or the new one, never a torn one.
-/// Returns the file's checksum (its last four bytes), which a manifest
-/// records for a piece.
+/// Writes the checkpoint of `particles` and `clock` after frame `frame`
+/// into `path`, atomically: a crash leaves the old file or the new one,
+/// never a torn one. The bytes go to the file as they are made, so writing
+/// costs no copy of the state. Returns the file's checksum (its last four
+/// bytes), which a manifest records for a piece.
 pub fn write(
     path: &Path,
     scene: &Scene,
     options: OutputOptions,
     checkpoint_every: u32,
     frame: u32,
-    state: &SimState,
+    particles: &Particles,
+    clock: Clock,
 ) -> Result<u32> {
     let header = Header {
         scene: scene.clone(),
         options,
         checkpoint_every,
         frame,
-        particles: state.particles.len() as u64,
-        clock: state.clock,
+        particles: particles.len() as u64,
+        clock,
     };
-    let bytes = encode(path, &header, &state.particles)?;
-    write_atomic(path, |w| w.write_all(&bytes))?;
-    Ok(stored_crc(&bytes))
-}
-
-/// The checksum a file of `bytes` ends with (0 for one too short to hold one).
-fn stored_crc(bytes: &[u8]) -> u32 {
-    bytes.len().checked_sub(4).map_or(0, |k| {
-        u32::from_le_bytes(bytes[k..].try_into().expect("4 bytes"))
-    })
-}
-
-/// The bytes of the checkpoint of `header` and the particles `p` (see the
-/// module's layout); `path` only names the file in an error.
-fn encode(path: &Path, header: &Header, p: &Particles) -> Result<Vec<u8>> {
-    debug_assert_eq!(header.particles, p.len() as u64);
-    let json = serde_json::to_vec(header).map_err(|e| Error::Checkpoint {
+    let json = serde_json::to_vec(&header).map_err(|e| Error::Checkpoint {
         path: path.to_path_buf(),
         message: format!("cannot encode the header: {e}"),
     })?;
-    let n = p.len();
-    let mut bytes = Vec::with_capacity(64 + json.len() + n * (24 + 4 * 12 + 8));
-    bytes.extend_from_slice(MAGIC);
-    bytes.extend_from_slice(&VERSION.to_le_bytes());
-    bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&json);
+    let mut crc = 0;
+    write_atomic(path, |w| {
+        crc = encode(w, &json, particles)?;
+        Ok(())
+    })?;
+    Ok(crc)
+}
+
+/// Bytes gathered before they are checksummed and handed on.
+const BLOCK: usize = 1 << 16;
+
+/// A writer that checksums what it hands on, a block at a time.
+struct Checksummed<'a> {
+    out: &'a mut dyn Write,
+    hasher: crc32fast::Hasher,
+    block: Vec<u8>,
+}
+
+impl Checksummed<'_> {
+    fn put(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        if self.block.len() + bytes.len() > BLOCK {
+            self.hand_on()?;
+        }
+        self.block.extend_from_slice(bytes);
+        Ok(())
+    }
+
+    fn hand_on(&mut self) -> std::io::Result<()> {
+        self.hasher.update(&self.block);
+        self.out.write_all(&self.block)?;
+        self.block.clear();
+        Ok(())
+    }
+
+    /// Hands on the rest and then the checksum of everything; returns it.
+    fn finish(mut self) -> std::io::Result<u32> {
+        self.hand_on()?;
+        let crc = self.hasher.finalize();
+        self.out.write_all(&crc.to_le_bytes())?;
+        Ok(crc)
+    }
+}
+
+/// Writes the checkpoint of the header `json` and the particles `p` (see
+/// the module's layout) into `out`; returns its checksum.
+fn encode(out: &mut dyn Write, json: &[u8], p: &Particles) -> std::io::Result<u32> {
+    let mut w = Checksummed {
+        out,
+        hasher: crc32fast::Hasher::new(),
+        block: Vec::with_capacity(BLOCK),
+    };
+    w.put(MAGIC)?;
+    w.put(&VERSION.to_le_bytes())?;
+    w.put(&(json.len() as u64).to_le_bytes())?;
+    w.put(json)?;
     for x in &p.position {
         for c in x.to_array() {
-            bytes.extend_from_slice(&c.to_le_bytes());
+            w.put(&c.to_le_bytes())?;
         }
     }
     for field in [&p.velocity, &p.half_velocity, &p.acceleration] {
         for v in field {
             for c in v.to_array() {
-                bytes.extend_from_slice(&c.to_le_bytes());
+                w.put(&c.to_le_bytes())?;
             }
         }
     }
     for d in &p.density {
-        bytes.extend_from_slice(&d.to_le_bytes());
+        w.put(&d.to_le_bytes())?;
     }
     for id in &p.id {
-        bytes.extend_from_slice(&id.to_le_bytes());
+        w.put(&id.to_le_bytes())?;
     }
-    let crc = crc32fast::hash(&bytes);
-    bytes.extend_from_slice(&crc.to_le_bytes());
-    Ok(bytes)
+    w.finish()
 }
 
-/// A reader over the checkpoint's bytes that fails, naming what was
-/// missing, instead of reading past the end.
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
+/// A reader over a checkpoint's body (everything before the checksum)
+/// that fails, naming what was missing, instead of reading past its end.
+struct Reader<R> {
+    source: R,
+    at: u64,
+    len: u64,
 }
 
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize, what: &str) -> std::result::Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
-        let Some(end) = end else {
+impl<R: Read> Reader<R> {
+    /// Fills `buf` with the next bytes, part of `what`.
+    fn fill(&mut self, buf: &mut [u8], what: &str) -> std::result::Result<(), String> {
+        self.room(buf.len() as u64, what)?;
+        self.source
+            .read_exact(buf)
+            .map_err(|e| format!("cannot read {what}: {e}"))?;
+        self.at += buf.len() as u64;
+        Ok(())
+    }
+
+    /// Fails unless `n` more bytes, needed by `what`, are left.
+    fn room(&self, n: u64, what: &str) -> std::result::Result<(), String> {
+        if self.at.checked_add(n).is_none_or(|end| end > self.len) {
             return Err(format!(
                 "truncated: {what} needs {n} bytes at offset {}, the file has {}",
-                self.at,
-                self.bytes.len()
+                self.at, self.len
             ));
-        };
-        let s = &self.bytes[self.at..end];
-        self.at = end;
-        Ok(s)
-    }
-
-    fn u32(&mut self, what: &str) -> std::result::Result<u32, String> {
-        Ok(u32::from_le_bytes(
-            self.take(4, what)?.try_into().expect("4 bytes"),
-        ))
+        }
+        Ok(())
     }
 
     fn u64(&mut self, what: &str) -> std::result::Result<u64, String> {
-        Ok(u64::from_le_bytes(
-            self.take(8, what)?.try_into().expect("8 bytes"),
-        ))
+        let mut b = [0; 8];
+        self.fill(&mut b, what)?;
+        Ok(u64::from_le_bytes(b))
     }
 
-    fn f32s(&mut self, n: usize, what: &str) -> std::result::Result<Vec<f32>, String> {
-        let b = self.take(n.checked_mul(4).ok_or("size overflow")?, what)?;
-        Ok(b.chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
-            .collect())
+    /// `n` values of `W` bytes each, decoded by `value`, read a block at a
+    /// time (the whole array is never held as bytes).
+    fn array<T, const W: usize>(
+        &mut self,
+        n: usize,
+        what: &str,
+        value: impl Fn(&[u8; W]) -> T,
+    ) -> std::result::Result<Vec<T>, String> {
+        let bytes = n.checked_mul(W).ok_or("size overflow")?;
+        self.room(bytes as u64, what)?;
+        let mut out = Vec::with_capacity(n);
+        let mut block = vec![0; BLOCK / W * W];
+        let mut left = bytes;
+        while left > 0 {
+            let part = &mut block[..left.min(BLOCK / W * W)];
+            self.fill(part, what)?;
+            out.extend(part.as_chunks::<W>().0.iter().map(&value));
+            left -= part.len();
+        }
+        Ok(out)
     }
 
     fn vec3s(&mut self, n: usize, what: &str) -> std::result::Result<Vec<Vec3>, String> {
-        let v = self.f32s(n.checked_mul(3).ok_or("size overflow")?, what)?;
-        Ok(v.chunks_exact(3).map(Vec3::from_slice).collect())
+        self.array(n, what, |b: &[u8; 12]| {
+            let f = |k: usize| f32::from_le_bytes(b[4 * k..4 * k + 4].try_into().expect("4 bytes"));
+            Vec3::new(f(0), f(1), f(2))
+        })
     }
 }
 
@@ -207,14 +261,21 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     read_file(path).map(|(c, _)| c)
 }
 
-/// Reads one checkpoint file, with its stored checksum.
+/// Reads one checkpoint file, with its stored checksum. The file is read
+/// twice through a small buffer, for the checksum and then for the
+/// contents, so reading costs no copy of the state.
 fn read_file(path: &Path) -> Result<(Checkpoint, u32)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let c = decode(&bytes).map_err(|message| Error::Checkpoint {
-        path: path.to_path_buf(),
-        message,
-    })?;
-    Ok((c, stored_crc(&bytes)))
+    let len = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
+    let open = || File::open(path).map(|f| BufReader::with_capacity(BLOCK, f));
+    decode_from(len, open).map_err(|failure| match failure {
+        Failure::Io(e) => Error::io(path, e),
+        Failure::Refused(message) => Error::Checkpoint {
+            path: path.to_path_buf(),
+            message,
+        },
+    })
 }
 
 fn is_manifest(path: &Path) -> bool {
@@ -235,71 +296,125 @@ pub fn remove(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Why a checkpoint was not read: its source failed, or its bytes are not
+/// a checkpoint this build reads.
+enum Failure {
+    Io(std::io::Error),
+    Refused(String),
+}
+
+impl From<String> for Failure {
+    fn from(message: String) -> Self {
+        Failure::Refused(message)
+    }
+}
+
 /// Decodes a checkpoint's bytes (see the module's layout).
 pub fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, String> {
-    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-        return Err("not a sparsph checkpoint (wrong magic bytes)".into());
+    match decode_from(bytes.len() as u64, || Ok(bytes)) {
+        Ok((c, _)) => Ok(c),
+        Err(Failure::Refused(message)) => Err(message),
+        Err(Failure::Io(e)) => Err(e.to_string()),
     }
-    if bytes.len() < MAGIC.len() + 8 {
-        return Err("truncated: no room for the version and checksum".into());
-    }
-    let (body, crc) = bytes.split_at(bytes.len() - 4);
+}
+
+/// Decodes the checkpoint of `len` bytes that `open` reads from its start
+/// (called twice: the magic, version and checksum are checked before any
+/// of the contents is decoded); returns it with its stored checksum.
+fn decode_from<R: Read>(
+    len: u64,
+    open: impl Fn() -> std::io::Result<R>,
+) -> std::result::Result<(Checkpoint, u32), Failure> {
+    let stored = check_frame(len, open().map_err(Failure::Io)?)?;
     let mut r = Reader {
-        bytes: body,
-        at: MAGIC.len(),
+        source: open().map_err(Failure::Io)?,
+        at: 0,
+        len: len - 4,
     };
-    let version = r.u32("the version")?;
+    r.fill(&mut [0; MAGIC.len() + 4], "the version")?;
+    let header_len =
+        usize::try_from(r.u64("the header length")?).map_err(|_| "header too long".to_string())?;
+    r.room(header_len as u64, "the header")?;
+    let mut json = vec![0; header_len];
+    r.fill(&mut json, "the header")?;
+    let header: Header =
+        serde_json::from_slice(&json).map_err(|e| format!("unreadable header: {e}"))?;
+    let state = particles(&mut r, header.particles)?;
+    if r.at != r.len {
+        return Err(format!("{} bytes after the particle arrays", r.len - r.at).into());
+    }
+    let state = SimState {
+        particles: state,
+        clock: header.clock,
+    };
+    Ok((Checkpoint { header, state }, stored))
+}
+
+/// Checks the magic bytes, the version and the checksum of the `len` bytes
+/// of `source`; returns the checksum.
+fn check_frame(len: u64, mut source: impl Read) -> std::result::Result<u32, Failure> {
+    let mut start = Vec::with_capacity(MAGIC.len() + 4);
+    (&mut source)
+        .take(MAGIC.len() as u64 + 4)
+        .read_to_end(&mut start)
+        .map_err(Failure::Io)?;
+    if start.len() < MAGIC.len() || &start[..MAGIC.len()] != MAGIC {
+        return Err("not a sparsph checkpoint (wrong magic bytes)"
+            .to_string()
+            .into());
+    }
+    if len < MAGIC.len() as u64 + 8 {
+        return Err("truncated: no room for the version and checksum"
+            .to_string()
+            .into());
+    }
+    let version = u32::from_le_bytes(start[MAGIC.len()..].try_into().expect("4 bytes"));
     if version != VERSION {
         return Err(format!(
             "format version {version}, but this build of sparsph reads version {VERSION}"
-        ));
+        )
+        .into());
     }
-    let stored = u32::from_le_bytes(crc.try_into().expect("4 bytes"));
-    if crc32fast::hash(body) != stored {
-        return Err("corrupt or truncated: the checksum does not match its contents".into());
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(&start);
+    let mut body = (&mut source).take(len - 4 - start.len() as u64);
+    let mut block = vec![0; BLOCK];
+    loop {
+        let got = body.read(&mut block).map_err(Failure::Io)?;
+        if got == 0 {
+            break;
+        }
+        hasher.update(&block[..got]);
     }
-    let header_len = usize::try_from(r.u64("the header length")?).map_err(|_| "header too long")?;
-    let header: Header = serde_json::from_slice(r.take(header_len, "the header")?)
-        .map_err(|e| format!("unreadable header: {e}"))?;
-    let n = usize::try_from(header.particles).map_err(|_| "too many particles")?;
-    let positions = {
-        let b = r.take(n.checked_mul(24).ok_or("size overflow")?, "the positions")?;
-        b.chunks_exact(24)
-            .map(|c| {
-                let f =
-                    |k: usize| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().expect("8 bytes"));
-                DVec3::new(f(0), f(1), f(2))
-            })
-            .collect()
-    };
-    let velocity = r.vec3s(n, "the velocities")?;
-    let half_velocity = r.vec3s(n, "the half-step velocities")?;
-    let acceleration = r.vec3s(n, "the accelerations")?;
-    let density = r.f32s(n, "the densities")?;
-    let id: Vec<u32> = r
-        .take(n.checked_mul(4).ok_or("size overflow")?, "the ids")?
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
-        .collect();
-    if r.at != body.len() {
-        return Err(format!(
-            "{} bytes after the particle arrays",
-            body.len() - r.at
-        ));
+    let mut crc = [0; 4];
+    source.read_exact(&mut crc).map_err(Failure::Io)?;
+    let stored = u32::from_le_bytes(crc);
+    if hasher.finalize() != stored {
+        return Err(
+            "corrupt or truncated: the checksum does not match its contents"
+                .to_string()
+                .into(),
+        );
     }
-    let particles = Particles {
-        position: positions,
-        velocity,
-        half_velocity,
-        acceleration,
-        density,
-        id,
+    Ok(stored)
+}
+
+/// The `n` particles' arrays, in the module's layout.
+fn particles<R: Read>(r: &mut Reader<R>, n: u64) -> std::result::Result<Particles, String> {
+    let n = usize::try_from(n).map_err(|_| "too many particles")?;
+    let f64_at = |b: &[u8; 24], k: usize| {
+        f64::from_le_bytes(b[8 * k..8 * k + 8].try_into().expect("8 bytes"))
     };
-    let state = SimState {
-        particles,
-        clock: header.clock,
-    };
-    Ok(Checkpoint { header, state })
+    Ok(Particles {
+        position: r.array(n, "the positions", |b: &[u8; 24]| {
+            DVec3::new(f64_at(b, 0), f64_at(b, 1), f64_at(b, 2))
+        })?,
+        velocity: r.vec3s(n, "the velocities")?,
+        half_velocity: r.vec3s(n, "the half-step velocities")?,
+        acceleration: r.vec3s(n, "the accelerations")?,
+        density: r.array(n, "the densities", |b: &[u8; 4]| f32::from_le_bytes(*b))?,
+        id: r.array(n, "the ids", |b: &[u8; 4]| u32::from_le_bytes(*b))?,
+    })
 }
 
 /// The checkpoints of scene `name` in `dir`, newest (highest frame) first.
@@ -372,7 +487,16 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join(file_name("drop", 1));
         let state = sim.state();
-        write(&path, &scene, OutputOptions::default(), 10, 1, &state).unwrap();
+        write(
+            &path,
+            &scene,
+            OutputOptions::default(),
+            10,
+            1,
+            &state.particles,
+            state.clock,
+        )
+        .unwrap();
         (dir, path, scene, state)
     }
 

@@ -20,6 +20,9 @@ const ESCAPE: i16 = i16::MIN;
 thread_local! {
     /// The unpacked lists of the task a worker is building.
     static FLAT: RefCell<Vec<u32>> = const { RefCell::new(Vec::new()) };
+    /// The same lists packed, before they are copied into the task's own
+    /// buffer at their length.
+    static PACKED: RefCell<Vec<i16>> = const { RefCell::new(Vec::new()) };
 }
 
 /// Runs `f` with the calling thread's buffer for a task's unpacked lists.
@@ -62,16 +65,31 @@ impl ChunkLists {
 
     /// Packs `flat`, the lists of the task's particles from global index
     /// `first` on, one after the other; `offsets` holds where each ends in
-    /// `flat` on entry and in the packed words on return. The words keep
-    /// their buffer between searches, but it is cut to their length when
-    /// it is [`too_roomy`] (after growing, or when the lists shrank).
+    /// `flat` on entry and in the packed words on return.
+    ///
+    /// The words are packed in the worker's scratch and then copied into
+    /// the task's buffer, which is kept between searches unless it is too
+    /// small or [`too_roomy`]; a new one gets a sixteenth of room to grow.
+    /// So the buffer is replaced only when the lists change by more than
+    /// that, not at every search (and not once for growing past a guess and
+    /// again for shrinking back), which kept the allocator's arenas growing.
     pub(super) fn pack(&mut self, first: usize, flat: &[u32]) {
         debug_assert_eq!(self.offsets.last().copied(), Some(flat.len() as u32));
-        let words = &mut self.words;
+        PACKED.with_borrow_mut(|packed| {
+            self.pack_into(first, flat, packed);
+            let words = &mut self.words;
+            if words.capacity() < packed.len() || too_roomy(words.capacity(), packed.len()) {
+                *words = Vec::with_capacity(packed.len() + packed.len() / 16);
+            }
+            words.clear();
+            words.extend_from_slice(packed);
+        });
+        self.pairs = flat.len();
+    }
+
+    /// Packs `flat` into `words` (cleared first), as [`ChunkLists::pack`].
+    fn pack_into(&mut self, first: usize, flat: &[u32], words: &mut Vec<i16>) {
         words.clear();
-        if words.capacity() < flat.len() {
-            words.reserve_exact(flat.len());
-        }
         let mut start = 0usize;
         for k in 0..self.offsets.len() - 1 {
             let end = self.offsets[k + 1] as usize;
@@ -88,10 +106,6 @@ impl ChunkLists {
             start = end;
             self.offsets[k + 1] = words.len() as u32;
         }
-        if too_roomy(words.capacity(), words.len()) {
-            words.shrink_to_fit();
-        }
-        self.pairs = flat.len();
     }
 
     /// The neighbours of local particle `k`, global index `first + k`.

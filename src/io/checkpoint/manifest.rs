@@ -170,7 +170,16 @@ mod tests {
                 clock: whole.clock,
             };
             let path = dir.path().join(&file);
-            let crc = write(&path, &scene, OutputOptions::default(), 1, 1, &state).unwrap();
+            let crc = write(
+                &path,
+                &scene,
+                OutputOptions::default(),
+                1,
+                1,
+                &state.particles,
+                state.clock,
+            )
+            .unwrap();
             let particles = state.particles.len() as u64;
             entries.push(Piece {
                 file,
