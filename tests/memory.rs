@@ -144,14 +144,14 @@ fn counted(what: &str, scene: &Scene, steps: usize) -> Counted {
     c
 }
 
-/// The bytes per particle that the full sort's two `(key, index)` buffers
-/// add while it runs (ARCHITECTURE.md, "Sorting"): the one transient buffer
-/// that grows with the particle count. A pair is 16 bytes with 64-bit keys
-/// and 32 with 128-bit ones (a `u128` is 16-byte aligned).
+/// The bytes per particle that the full sort's spare copy of the keys and
+/// their indices adds while it runs (ARCHITECTURE.md, "Sorting"): the one
+/// transient buffer that grows with the particle count. 8 + 4 bytes with
+/// 64-bit keys, 16 + 4 with 128-bit ones.
 fn full_sort_bytes(key: KeyWidth) -> f64 {
     match key {
-        KeyWidth::Narrow => 32.0,
-        KeyWidth::Wide => 64.0,
+        KeyWidth::Narrow => 12.0,
+        KeyWidth::Wide => 20.0,
     }
 }
 
@@ -214,7 +214,7 @@ fn shipped(name: &str, overrides: &[&str]) -> Scene {
 
 /// README, "Headline figures": the rain scene holds 118 bytes per particle for its
 /// whole state, hash and lists (its flow drops the skin, and with it the positions of the
-/// last search; 120 with `skin = 0`), in its 1.2 km domain
+/// last search; 119 with `skin = 0`), in its 1.2 km domain
 /// and in a 10 km one alike; measured as `sparsph bench step` measures
 /// (5 warm-up and 20 timed steps).
 fn rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain() {
@@ -222,7 +222,7 @@ fn rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain() {
         "domain.min=[-5000.0, 0.0, -5000.0]",
         "domain.max=[5000.0, 3.0, 5000.0]",
     ];
-    for (skin, claimed) in [("skin=0.08", 118.0), ("skin=0", 120.0)] {
+    for (skin, claimed) in [("skin=0.08", 118.0), ("skin=0", 119.0)] {
         let near = counted(&format!("rain, {skin}"), &shipped("rain.toml", &[skin]), 25);
         let far = counted(
             &format!("rain in 10 km, {skin}"),
@@ -253,11 +253,11 @@ fn drizzle_holds_the_same_bytes_in_its_3_km_domain_and_a_30_km_one() {
 }
 
 /// README, "Measured figures": the dam break at `h = 0.0125` (213 616
-/// particles) holds 116 bytes per particle with `skin = 0`, 129 with the
+/// particles) holds 115 bytes per particle with `skin = 0`, 129 with the
 /// default skin, which keeps the positions of the last search (5 warm-up
 /// and 20 timed steps, from rest).
 fn dam_break_at_213_616_particles_holds_the_stated_bytes_per_particle() {
-    for (skin, claimed) in [("skin=0", 116.0), ("skin=0.08", 129.0)] {
+    for (skin, claimed) in [("skin=0", 115.0), ("skin=0.08", 129.0)] {
         let scene =
             Scene::built_in("dam_break", &["h=0.0125".to_string(), skin.to_string()]).unwrap();
         let c = counted(&format!("dam break h = 0.0125, {skin}"), &scene, 25);

@@ -11,21 +11,21 @@
 
 use super::morton::CellKey;
 
-/// Reusable buffers of the incremental sort, its radix sort's two buffers
-/// of (key, index) pairs among them (kept, so that a step's sort of the
-/// moved keys does not leave the allocator a hole of a new size each step).
-/// The full sort's two buffers (32 bytes per key) are allocated by each
-/// call and freed at its end rather than kept: a full sort of the particles
-/// is rare (the first, and after removals or large moves), and holding
-/// them would cost a hash an eighth of its memory on the 10^6-point
-/// lattice.
+/// Reusable buffers of the incremental sort, its radix sort's second
+/// copy of the keys and indices among them (kept, so that a step's sort
+/// of the moved keys does not leave the allocator a hole of a new size
+/// each step). The full sort's second copy (12 bytes per key, 20 with
+/// 128-bit keys) is allocated by each call and freed at its end rather
+/// than kept: a full sort of the particles is rare (the first, after
+/// removals or large moves, and when the skin is dropped and every key
+/// changes).
 #[derive(Clone, Debug)]
 pub struct KeySorter<K: CellKey = u64> {
     moved_keys: Vec<K>,
     moved_ties: Vec<u32>,
     moved_order: Vec<u32>,
-    moved_pairs: Vec<(K, u32)>,
-    moved_scratch: Vec<(K, u32)>,
+    spare_keys: Vec<K>,
+    spare_order: Vec<u32>,
 }
 
 impl<K: CellKey> Default for KeySorter<K> {
@@ -34,8 +34,8 @@ impl<K: CellKey> Default for KeySorter<K> {
             moved_keys: Vec::new(),
             moved_ties: Vec::new(),
             moved_order: Vec::new(),
-            moved_pairs: Vec::new(),
-            moved_scratch: Vec::new(),
+            spare_keys: Vec::new(),
+            spare_order: Vec::new(),
         }
     }
 }
@@ -109,8 +109,8 @@ impl<K: CellKey> KeySorter<K> {
             &mut moved_keys,
             &moved_ties,
             &mut moved_order,
-            &mut self.moved_pairs,
-            &mut self.moved_scratch,
+            &mut self.spare_keys,
+            &mut self.spare_order,
         );
         // Now `moved_keys` is sorted and `moved_order` holds the indices.
         for t in moved_order.iter_mut() {
@@ -157,18 +157,21 @@ impl<K: CellKey> KeySorter<K> {
     pub fn allocated_bytes(&self) -> usize {
         self.moved_keys.capacity() * size_of::<K>()
             + (self.moved_ties.capacity() + self.moved_order.capacity()) * size_of::<u32>()
-            + (self.moved_pairs.capacity() + self.moved_scratch.capacity()) * size_of::<(K, u32)>()
+            + self.spare_keys.capacity() * size_of::<K>()
+            + self.spare_order.capacity() * size_of::<u32>()
     }
 }
 
-/// The radix sort of [`KeySorter::sort`], through the buffers `pairs` and
-/// `scratch` (grown to the keys' count).
+/// The radix sort of [`KeySorter::sort`]: the keys and their indices are
+/// moved together, digit by digit, between `keys` and `order` and the
+/// spare copies (grown to the keys' count), 12 bytes a key beside them
+/// (20 with 128-bit keys; as (key, index) pairs it took 32).
 fn radix_sort<K: CellKey>(
     keys: &mut [K],
     ties: &[u32],
     order: &mut Vec<u32>,
-    pairs: &mut Vec<(K, u32)>,
-    scratch: &mut Vec<(K, u32)>,
+    spare_keys: &mut Vec<K>,
+    spare_order: &mut Vec<u32>,
 ) -> bool {
     let n = keys.len();
     assert!(n <= u32::MAX as usize, "at most 2^32 - 1 particles");
@@ -178,31 +181,39 @@ fn radix_sort<K: CellKey>(
     if in_order(keys, ties) {
         return false;
     }
-    pairs.clear();
-    pairs.extend(keys.iter().copied().zip(0..n as u32));
-    scratch.clear();
-    scratch.resize(n, (K::ZERO, 0));
+    spare_keys.clear();
+    spare_keys.resize(n, K::ZERO);
+    spare_order.clear();
+    spare_order.resize(n, 0);
+    let mut from = (&mut *keys, order.as_mut_slice());
+    let mut into = (spare_keys.as_mut_slice(), spare_order.as_mut_slice());
+    let mut passes = 0;
     // Least significant first: the ties, then the keys.
     let tie_varying = varying_bits(ties.iter().map(|&t| t as u64));
     for shift in (0..u32::BITS).step_by(DIGIT_BITS as usize) {
         if (tie_varying >> shift) & (BUCKETS as u64 - 1) != 0 {
-            let digit = |&(_, i): &(K, u32)| (ties[i as usize] >> shift) as usize & (BUCKETS - 1);
-            radix_pass(pairs, scratch, digit);
+            let digit = |_: K, i: u32| (ties[i as usize] >> shift) as usize & (BUCKETS - 1);
+            radix_pass((&*from.0, &*from.1), (&mut *into.0, &mut *into.1), digit);
+            std::mem::swap(&mut from, &mut into);
+            passes += 1;
         }
     }
-    let (all_or, all_and) = keys
+    let (all_or, all_and) = from
+        .0
         .iter()
         .fold((K::ZERO, !K::ZERO), |(o, a), &k| (o | k, a & k));
     let varying = all_or ^ all_and;
     for shift in (0..K::BITS).step_by(DIGIT_BITS as usize) {
         if (varying >> shift).low_u64() & (BUCKETS as u64 - 1) != 0 {
-            let digit = |&(k, _): &(K, u32)| ((k >> shift).low_u64() as usize) & (BUCKETS - 1);
-            radix_pass(pairs, scratch, digit);
+            let digit = |k: K, _: u32| ((k >> shift).low_u64() as usize) & (BUCKETS - 1);
+            radix_pass((&*from.0, &*from.1), (&mut *into.0, &mut *into.1), digit);
+            std::mem::swap(&mut from, &mut into);
+            passes += 1;
         }
     }
-    for ((k, o), &(key, index)) in keys.iter_mut().zip(order.iter_mut()).zip(pairs.iter()) {
-        *k = key;
-        *o = index;
+    if passes % 2 == 1 {
+        into.0.copy_from_slice(from.0);
+        into.1.copy_from_slice(from.1);
     }
     debug_assert!(keys.is_sorted());
     true
@@ -221,16 +232,16 @@ fn varying_bits(values: impl Iterator<Item = u64>) -> u64 {
     or ^ and
 }
 
-/// One stable counting pass of the radix sort: `pairs` ordered by `digit`
-/// (into `scratch`, then swapped back).
+/// One stable counting pass of the radix sort: the keys and indices of
+/// `from` ordered by `digit` into `into`.
 fn radix_pass<K: CellKey>(
-    pairs: &mut Vec<(K, u32)>,
-    scratch: &mut Vec<(K, u32)>,
-    digit: impl Fn(&(K, u32)) -> usize,
+    from: (&[K], &[u32]),
+    into: (&mut [K], &mut [u32]),
+    digit: impl Fn(K, u32) -> usize,
 ) {
     let mut offsets = [0usize; BUCKETS];
-    for pair in pairs.iter() {
-        offsets[digit(pair)] += 1;
+    for (&k, &i) in from.0.iter().zip(from.1) {
+        offsets[digit(k, i)] += 1;
     }
     let mut running = 0;
     for o in offsets.iter_mut() {
@@ -238,12 +249,12 @@ fn radix_pass<K: CellKey>(
         *o = running;
         running += count;
     }
-    for pair in pairs.iter() {
-        let d = digit(pair);
-        scratch[offsets[d]] = *pair;
+    for (&k, &i) in from.0.iter().zip(from.1) {
+        let d = digit(k, i);
+        into.0[offsets[d]] = k;
+        into.1[offsets[d]] = i;
         offsets[d] += 1;
     }
-    std::mem::swap(pairs, scratch);
 }
 
 /// The first position in `keys`/`order` (sorted by (key, tie, index), the
