@@ -309,6 +309,12 @@ impl From<String> for Failure {
     }
 }
 
+impl From<&str> for Failure {
+    fn from(message: &str) -> Self {
+        Failure::Refused(message.to_string())
+    }
+}
+
 /// Decodes a checkpoint's bytes (see the module's layout).
 pub fn decode(bytes: &[u8]) -> std::result::Result<Checkpoint, String> {
     match decode_from(bytes.len() as u64, || Ok(bytes)) {
@@ -332,8 +338,7 @@ fn decode_from<R: Read>(
         len: len - 4,
     };
     r.fill(&mut [0; MAGIC.len() + 4], "the version")?;
-    let header_len =
-        usize::try_from(r.u64("the header length")?).map_err(|_| "header too long".to_string())?;
+    let header_len = usize::try_from(r.u64("the header length")?).map_err(|_| "header too long")?;
     r.room(header_len as u64, "the header")?;
     let mut json = vec![0; header_len];
     r.fill(&mut json, "the header")?;
@@ -359,14 +364,10 @@ fn check_frame(len: u64, mut source: impl Read) -> std::result::Result<u32, Fail
         .read_to_end(&mut start)
         .map_err(Failure::Io)?;
     if start.len() < MAGIC.len() || &start[..MAGIC.len()] != MAGIC {
-        return Err("not a sparsph checkpoint (wrong magic bytes)"
-            .to_string()
-            .into());
+        return Err("not a sparsph checkpoint (wrong magic bytes)".into());
     }
     if len < MAGIC.len() as u64 + 8 {
-        return Err("truncated: no room for the version and checksum"
-            .to_string()
-            .into());
+        return Err("truncated: no room for the version and checksum".into());
     }
     let version = u32::from_le_bytes(start[MAGIC.len()..].try_into().expect("4 bytes"));
     if version != VERSION {
@@ -390,11 +391,7 @@ fn check_frame(len: u64, mut source: impl Read) -> std::result::Result<u32, Fail
     source.read_exact(&mut crc).map_err(Failure::Io)?;
     let stored = u32::from_le_bytes(crc);
     if hasher.finalize() != stored {
-        return Err(
-            "corrupt or truncated: the checksum does not match its contents"
-                .to_string()
-                .into(),
-        );
+        return Err("corrupt or truncated: the checksum does not match its contents".into());
     }
     Ok(stored)
 }
