@@ -193,8 +193,7 @@ fn radix_sort<K: CellKey>(
     for shift in (0..u32::BITS).step_by(DIGIT_BITS as usize) {
         if (tie_varying >> shift) & (BUCKETS as u64 - 1) != 0 {
             let digit = |_: K, i: u32| (ties[i as usize] >> shift) as usize & (BUCKETS - 1);
-            radix_pass((&*from.0, &*from.1), (&mut *into.0, &mut *into.1), digit);
-            std::mem::swap(&mut from, &mut into);
+            radix_pass(&mut from, &mut into, digit);
             passes += 1;
         }
     }
@@ -206,8 +205,7 @@ fn radix_sort<K: CellKey>(
     for shift in (0..K::BITS).step_by(DIGIT_BITS as usize) {
         if (varying >> shift).low_u64() & (BUCKETS as u64 - 1) != 0 {
             let digit = |k: K, _: u32| ((k >> shift).low_u64() as usize) & (BUCKETS - 1);
-            radix_pass((&*from.0, &*from.1), (&mut *into.0, &mut *into.1), digit);
-            std::mem::swap(&mut from, &mut into);
+            radix_pass(&mut from, &mut into, digit);
             passes += 1;
         }
     }
@@ -233,14 +231,15 @@ fn varying_bits(values: impl Iterator<Item = u64>) -> u64 {
 }
 
 /// One stable counting pass of the radix sort: the keys and indices of
-/// `from` ordered by `digit` into `into`.
-fn radix_pass<K: CellKey>(
-    from: (&[K], &[u32]),
-    into: (&mut [K], &mut [u32]),
+/// `from` ordered by `digit` into `into`, which then become `from` (and
+/// `from` the buffers for the next pass).
+fn radix_pass<'a, K: CellKey>(
+    from: &mut (&'a mut [K], &'a mut [u32]),
+    into: &mut (&'a mut [K], &'a mut [u32]),
     digit: impl Fn(K, u32) -> usize,
 ) {
     let mut offsets = [0usize; BUCKETS];
-    for (&k, &i) in from.0.iter().zip(from.1) {
+    for (&k, &i) in from.0.iter().zip(from.1.iter()) {
         offsets[digit(k, i)] += 1;
     }
     let mut running = 0;
@@ -249,12 +248,13 @@ fn radix_pass<K: CellKey>(
         *o = running;
         running += count;
     }
-    for (&k, &i) in from.0.iter().zip(from.1) {
+    for (&k, &i) in from.0.iter().zip(from.1.iter()) {
         let d = digit(k, i);
         into.0[offsets[d]] = k;
         into.1[offsets[d]] = i;
         offsets[d] += 1;
     }
+    std::mem::swap(from, into);
 }
 
 /// The first position in `keys`/`order` (sorted by (key, tie, index), the
