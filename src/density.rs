@@ -4,6 +4,7 @@
 //! the particle itself included) or the Wendland summation of `wcsph`.
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::kernel::{CourseKernel, WendlandKernel};
 use crate::neighbors::{MirrorImages, NeighborLists};
@@ -19,6 +20,22 @@ pub fn compute(
 ) {
     let scale = mass * kernel.poly6;
     let h2 = kernel.radius_squared;
+    if neighbors.each_pair_once() {
+        // Each pair's term once, added to both: the self terms first.
+        density.par_iter_mut().for_each(|d| *d = h2 * h2 * h2);
+        neighbors.scatter(
+            density,
+            |i| positions[i],
+            |&xi, j| {
+                let r2 = (xi - positions[j]).as_vec3().length_squared();
+                let z = (h2 - r2).max(0.0);
+                let w = z * z * z;
+                (z > 0.0).then_some((w, w))
+            },
+        );
+        density.par_iter_mut().for_each(|d| *d *= scale);
+        return;
+    }
     neighbors.gather(density, |i, list| {
         let xi = positions[i];
         // The self term, r = 0.

@@ -66,28 +66,38 @@ pub fn compute(
     let two_rho0 = 2.0 * force.rest_density;
     let inv_h = 1.0 / h;
     let h2 = force.kernel.radius_squared;
+    // `f_ij` on `i` from `j`; `None` beyond `h` (only lists kept with a
+    // skin hold such pairs).
+    let pair = |(xi, vi, rho_i): &(DVec3, Vec3, f32), j: usize| {
+        let d = (*xi - input.position[j]).as_vec3();
+        let r2 = d.length_squared();
+        if r2 >= h2 {
+            return None;
+        }
+        let rho_j = input.density[j];
+        let q = r2.sqrt() * inv_h;
+        let u = 1.0 - q;
+        let w0 = c0 * u / (rho_i * rho_j);
+        let mut f = Vec3::ZERO;
+        if r2 > 0.0 {
+            let wp = w0 * half_k * (rho_i + rho_j - two_rho0) * u / q;
+            f += wp * d;
+        }
+        Some(f + -force.viscosity * w0 * (*vi - input.velocity[j]))
+    };
+    let own = |i: usize| (input.position[i], input.velocity[i], input.density[i]);
+    if neighbors.each_pair_once() {
+        acceleration.par_iter_mut().for_each(|a| *a = force.gravity);
+        neighbors.scatter(acceleration, own, |s, j| pair(s, j).map(|f| (f, -f)));
+        return;
+    }
     neighbors.gather(acceleration, |i, list| {
-        let xi = input.position[i];
-        let vi = input.velocity[i];
-        let rho_i = input.density[i];
+        let s = own(i);
         let mut a = force.gravity;
         for j in list {
-            let j = j as usize;
-            let d = (xi - input.position[j]).as_vec3();
-            let r2 = d.length_squared();
-            if r2 >= h2 {
-                // Only lists kept with a skin hold such pairs.
-                continue;
+            if let Some(f) = pair(&s, j as usize) {
+                a += f;
             }
-            let rho_j = input.density[j];
-            let q = r2.sqrt() * inv_h;
-            let u = 1.0 - q;
-            let w0 = c0 * u / (rho_i * rho_j);
-            if r2 > 0.0 {
-                let wp = w0 * half_k * (rho_i + rho_j - two_rho0) * u / q;
-                a += wp * d;
-            }
-            a += -force.viscosity * w0 * (vi - input.velocity[j]);
         }
         a
     });

@@ -458,10 +458,16 @@ impl Simulation {
                 scene.rest_density,
             )
         });
+        // The course model's sums are symmetric pair by pair, so its lists
+        // hold each pair once and the sums add each pair to both sides
+        // (`NeighborLists::scatter`); `wcsph` adds mirror images, boundary
+        // terms and surface tension per particle, over whole lists.
+        let mut neighbors = NeighborLists::default();
+        neighbors.set_each_pair_once(scene.model == Model::Course);
         Simulation {
             particles,
             hash: SpatialHash::new(scene.cell_geometry(), scene.hash),
-            neighbors: NeighborLists::default(),
+            neighbors,
             scratch: Scratch::default(),
             boundary,
             physics,

@@ -212,9 +212,9 @@ fn shipped(name: &str, overrides: &[&str]) -> Scene {
     Scene::from_file(&path, &overrides).unwrap()
 }
 
-/// README, "Headline figures": the rain scene holds 118 bytes per particle for its
+/// README, "Headline figures": the rain scene holds 113 bytes per particle for its
 /// whole state, hash and lists (its flow drops the skin, and with it the positions of the
-/// last search; 119 with `skin = 0`), in its 1.2 km domain
+/// last search; 114 with `skin = 0`), in its 1.2 km domain
 /// and in a 10 km one alike; measured as `sparsph bench step` measures
 /// (5 warm-up and 20 timed steps).
 fn rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain() {
@@ -222,7 +222,7 @@ fn rain_holds_the_stated_bytes_per_particle_in_a_1_km_and_a_10_km_domain() {
         "domain.min=[-5000.0, 0.0, -5000.0]",
         "domain.max=[5000.0, 3.0, 5000.0]",
     ];
-    for (skin, claimed) in [("skin=0.08", 118.0), ("skin=0", 119.0)] {
+    for (skin, claimed) in [("skin=0.08", 113.0), ("skin=0", 114.0)] {
         let near = counted(&format!("rain, {skin}"), &shipped("rain.toml", &[skin]), 25);
         let far = counted(
             &format!("rain in 10 km, {skin}"),
@@ -253,11 +253,11 @@ fn drizzle_holds_the_same_bytes_in_its_3_km_domain_and_a_30_km_one() {
 }
 
 /// README, "Measured figures": the dam break at `h = 0.0125` (213 616
-/// particles) holds 115 bytes per particle with `skin = 0`, 129 with the
+/// particles) holds 109 bytes per particle with `skin = 0`, 121 with the
 /// default skin, which keeps the positions of the last search (5 warm-up
 /// and 20 timed steps, from rest).
 fn dam_break_at_213_616_particles_holds_the_stated_bytes_per_particle() {
-    for (skin, claimed) in [("skin=0", 115.0), ("skin=0.08", 129.0)] {
+    for (skin, claimed) in [("skin=0", 109.0), ("skin=0.08", 121.0)] {
         let scene =
             Scene::built_in("dam_break", &["h=0.0125".to_string(), skin.to_string()]).unwrap();
         let c = counted(&format!("dam break h = 0.0125, {skin}"), &scene, 25);

@@ -10,10 +10,12 @@ use rayon::prelude::*;
 
 mod packed;
 mod pass;
+mod scatter;
 
 use packed::{ChunkLists, with_flat};
 pub use packed::{NeighborIter, Neighbors};
 use pass::{Local, MIN_OCCUPANCY, Pass};
+pub use scatter::BlockColours;
 
 use crate::particles::Scratch;
 
@@ -364,6 +366,12 @@ pub fn skin_travel(h: f64, skin: f64) -> f64 {
 pub struct NeighborLists {
     chunks: Vec<ChunkLists>,
     len: usize,
+    /// Each pair once: a particle lists only the neighbours after it
+    /// (`j > i`), and the sums go through [`NeighborLists::scatter`].
+    once: bool,
+    /// With `once`: the particles' blocks of cells by colour, for the
+    /// scatter ([`BlockColours`]).
+    colours: BlockColours,
     /// What the pass keeps its cell-local coordinates in when it is given
     /// no scratch of the caller's ([`NeighborLists::rebuild_through`]).
     scratch: Scratch,
@@ -379,7 +387,7 @@ pub struct NeighborLists {
 fn exact_chunk<K: CellKey, R: LookupRecorder>(
     hash: &CellHash<K>,
     positions: &[DVec3],
-    range: Range<usize>,
+    (range, once): (Range<usize>, bool),
     list: &mut ChunkLists,
     recorder: &mut R,
 ) {
@@ -392,7 +400,13 @@ fn exact_chunk<K: CellKey, R: LookupRecorder>(
         for i in range {
             let xi = positions[i];
             for r in cache.candidates_recording(hash, hash.keys()[i], xi, recorder) {
-                for j in r.clone() {
+                // Each pair once: only the particles after `i`.
+                let from = if once {
+                    r.start.max(i as u32 + 1)
+                } else {
+                    r.start
+                };
+                for j in from..r.end {
                     if j as usize != i && within(xi, positions[j as usize], r2).is_some() {
                         flat.push(j);
                     }
@@ -483,8 +497,9 @@ impl NeighborLists {
         let blocked = hash.keys_are_cells() && dense;
         let pass = blocked.then(|| {
             let local = Local::fill(scratch, &hash.geometry, positions);
-            Pass::new(hash, positions, local)
+            Pass::new(hash, positions, local, self.once)
         });
+        let once = self.once;
         let recorders: Vec<R> = self
             .chunks
             .par_iter_mut()
@@ -494,16 +509,35 @@ impl NeighborLists {
                 let range = c * CHUNK..((c + 1) * CHUNK).min(n);
                 match &pass {
                     Some(pass) => pass.task(range, list, &mut recorder),
-                    None => exact_chunk(hash, positions, range, list, &mut recorder),
+                    None => exact_chunk(hash, positions, (range, once), list, &mut recorder),
                 }
                 recorder
             })
             .collect();
+        if self.once {
+            self.colours.rebuild(hash);
+        }
         // Merged in task order, so the totals do not depend on the threads.
         recorders.into_iter().fold(R::default(), |mut all, r| {
             all.merge(r);
             all
         })
+    }
+
+    /// Lists that hold each pair once (`j > i`, summed through
+    /// [`NeighborLists::scatter`]) or, by default, twice (every particle
+    /// lists all its neighbours, summed through [`NeighborLists::gather`]).
+    /// Lists of the other kind are dropped: rebuild before the next sum.
+    pub fn set_each_pair_once(&mut self, once: bool) {
+        if once != self.once {
+            self.release();
+        }
+        self.once = once;
+    }
+
+    /// True when the lists hold each pair once.
+    pub fn each_pair_once(&self) -> bool {
+        self.once
     }
 
     /// Gives back the lists' buffers (the next rebuild allocates them
@@ -556,6 +590,7 @@ impl NeighborLists {
             .sum::<usize>()
             + self.chunks.capacity() * size_of::<ChunkLists>()
             + self.scratch.allocated_bytes()
+            + self.colours.allocated_bytes()
     }
 }
 

@@ -282,12 +282,19 @@ pub(super) struct Pass<'a, K: CellKey> {
     /// rejected, in between decided by [`within`] (squared cell units).
     sure: f32,
     unsure: f32,
+    /// Each pair once: only neighbours after the particle (`j > i`).
+    once: bool,
 }
 
 impl<'a, K: CellKey> Pass<'a, K> {
     /// The pass over `positions` (cell-sorted by `hash`), whose cell-local
     /// coordinates `local` holds.
-    pub(super) fn new(hash: &'a CellHash<K>, positions: &'a [DVec3], local: Local<'a>) -> Self {
+    pub(super) fn new(
+        hash: &'a CellHash<K>,
+        positions: &'a [DVec3],
+        local: Local<'a>,
+        once: bool,
+    ) -> Self {
         let geometry = &hash.geometry;
         let radius_squared = (geometry.radius as f32).powi(2);
         let reach = geometry.radius / geometry.cell_side * (1.0 + PRUNE_SLACK);
@@ -300,6 +307,7 @@ impl<'a, K: CellKey> Pass<'a, K> {
             prune: (reach * reach) as f32,
             sure: (cells_squared * (1.0 - BAND)) as f32,
             unsure: (cells_squared * (1.0 + BAND)) as f32,
+            once,
         }
     }
 
@@ -383,6 +391,16 @@ impl<'a, K: CellKey> Pass<'a, K> {
         let ui = [local.x[i], local.y[i], local.z[i]];
         let xi = self.positions[i];
         let i = i as u32;
+        if self.once {
+            // Particles are in cell order: the cells that start before the
+            // particle's own hold only particles before it.
+            let own = around[13].start;
+            for (s, r) in around.iter().enumerate() {
+                if r.start < own {
+                    cells &= !(1 << s);
+                }
+            }
+        }
         while cells != 0 {
             let s = cells.trailing_zeros() as usize;
             cells &= cells - 1;
@@ -392,7 +410,9 @@ impl<'a, K: CellKey> Pass<'a, K> {
             let py = Vec4::splat(ui[1] - o.y as f32);
             let pz = Vec4::splat(ui[2] - o.z as f32);
             let range = around[s].clone();
-            len = if s == 13 {
+            len = if s == 13 && self.once {
+                self.cell::<false>(i, xi, [px, py, pz], i + 1..range.end, out, len)
+            } else if s == 13 {
                 self.cell::<true>(i, xi, [px, py, pz], range, out, len)
             } else {
                 self.cell::<false>(i, xi, [px, py, pz], range, out, len)

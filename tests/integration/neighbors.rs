@@ -342,6 +342,8 @@ fn check_configs(points: &[DVec3], radius: f64, anchor: DVec3, widths: &[KeyWidt
             continue;
         }
 
+        assert_each_pair_once(&hash, &particles, &expected, &what);
+
         let what = format!("{what}, reused on {half} points");
         let (mut particles, found) = hash_pairs_with(&mut hash, &points[..half], Some(&mut lists));
         assert_same_pairs(&expected_half, &found, points, radius, &what);
@@ -354,6 +356,33 @@ fn check_configs(points: &[DVec3], radius: f64, anchor: DVec3, widths: &[KeyWidt
         assert_same_pairs(&expected, &found, points, radius, &what);
     }
     expected
+}
+
+/// Lists that hold each pair once, built through `hash` (sorted and built
+/// for `particles`), list exactly the pairs of `expected` (directed pairs
+/// of ids) with the later particle after the earlier, each once.
+fn assert_each_pair_once(hash: &SpatialHash, particles: &Particles, expected: &[Pair], what: &str) {
+    let mut once = NeighborLists::default();
+    once.set_each_pair_once(true);
+    once.rebuild(hash, &particles.position);
+    assert!(once.each_pair_once(), "{what}");
+    let mut found = Vec::with_capacity(2 * once.pair_count());
+    for i in 0..particles.len() {
+        for j in once.of(i) {
+            assert!(
+                j as usize > i,
+                "{what}: {i} lists {j}, which is not after it"
+            );
+            let (a, b) = (particles.id[i], particles.id[j as usize]);
+            found.extend([(a, b), (b, a)]);
+        }
+    }
+    found.sort_unstable();
+    assert_eq!(found.len(), expected.len(), "{what}: each pair once");
+    assert!(
+        found == expected,
+        "{what}: the pairs listed once differ from brute force"
+    );
 }
 
 /// Which point the cells are anchored at.

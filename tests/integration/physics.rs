@@ -128,18 +128,20 @@ fn a_skin_that_saves_no_search_is_dropped() {
 /// fingerprint of the course code"): the centre of mass to 2e-3 m on each
 /// axis, the mean density to 0.1 %, the front (largest x) to 3e-3 m.
 ///
-/// Measured (the runs of these tests): centre of mass within 3.6e-4 m and
-/// mean density within 5.2e-4 at frames 10 and 20; the front within 2.7e-4
-/// m at frame 10, but 6.1e-3 to 1.16e-2 m behind the course at frame 20
-/// (0.7186-0.7242 m against 0.73025 m; `sparsph run`, which searches at
-/// every frame, gives 0.7201 m). There the front is chaotic at the
-/// centimetre level: the sparsph runs above differ only in the order of
-/// their sums and already spread over 5.6e-3 m; storing positions in `f32`
-/// as the course does (tried, not kept) brings frame 10 to the table's
-/// last digit but leaves the frame-20 front at 0.714-0.723 m; changing the
-/// mass by 3e-5 (relative) moves it by 1-4 cm (the course model's own
-/// figure is 1.5e-2 m). The course's two variants agreeing to 3e-3 m there
-/// is a sample of two; the frame-20 front keeps a bound of 2e-2 m.
+/// Measured (the runs of these tests, each pair summed once from both
+/// sides): centre of mass within 7.8e-4 m at frames 10 and 20; mean density
+/// within 5.1e-5 at frame 10 and 1.1e-3 at frame 20; the front within
+/// 2.4e-4 m at frame 10, but 3.0e-3 to 1.07e-2 m behind the course at
+/// frame 20. There the flow is chaotic: the sparsph runs above differ only
+/// in the order of their sums and spread over 7.7e-3 m in the front and
+/// 1.2e-3 in the mean density (skin 0: +8.7e-4; skin 0.25: -6.0e-5; cells
+/// of side `h`: +1.11e-3; the default: -1.6e-5). Storing positions in `f32`
+/// as the course does (tried, not kept) brought frame 10 to the table's
+/// last digit but left the frame-20 front spread; changing the mass by
+/// 3e-5 (relative) moves it by 1-4 cm (the course model's own figure is
+/// 1.5e-2 m). The course's two variants agreeing to 3e-3 m and 0.1 % there
+/// is a sample of two; frame 20 keeps bounds of 2e-2 m on the front and
+/// 0.2 % on the mean density.
 struct Tolerance {
     /// Largest deviation of the centre of mass on any axis (m).
     com: f64,
@@ -149,6 +151,8 @@ struct Tolerance {
     front: f64,
     /// Largest deviation of the front at frame 20 (m).
     late_front: f64,
+    /// Largest relative deviation of the mean density at frame 20.
+    late_mean_density: f64,
 }
 
 const COURSE_VARIANTS: Tolerance = Tolerance {
@@ -156,6 +160,7 @@ const COURSE_VARIANTS: Tolerance = Tolerance {
     mean_density: 1e-3,
     front: 3e-3,
     late_front: 2e-2,
+    late_mean_density: 2e-3,
 };
 
 /// Runs the dam break with `overrides` through frames 10 and 20, checking
@@ -198,8 +203,13 @@ fn dam_break_matches_the_course_fingerprint(overrides: &[&str]) -> (Simulation, 
             "frame {f}: centre of mass {com} vs the course's {}",
             row.com
         );
+        let mean_density = if f <= 10 {
+            tolerance.mean_density
+        } else {
+            tolerance.late_mean_density
+        };
         assert!(
-            density_gap.abs() <= tolerance.mean_density,
+            density_gap.abs() <= mean_density,
             "frame {f}: mean density {mean_rho} vs {}",
             row.mean_rho
         );

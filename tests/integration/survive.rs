@@ -18,7 +18,7 @@ use sparsph::random::SplitMix64;
 use sparsph::run::{RunSettings, frame_file_name, resume, run};
 use sparsph::{Particles, Scene};
 
-const FRAMES: &str = "40";
+const FRAMES: &str = "80";
 const STEPS: &str = "50";
 
 fn sparsph(args: &[&str]) -> std::process::Output {
