@@ -4,13 +4,14 @@
 //! particles, in parallel without a race and in an order no thread count
 //! changes.
 //!
-//! The cells are grouped into blocks of 2x2x2 (aligned on the Morton grid,
-//! so a block is a run of consecutive cells and of consecutive particles),
-//! and the blocks coloured by their parity on each axis: 8 colours. A
-//! particle lists only particles of the 27 cells around its own, so a
-//! block's pairs write to particles within one cell of the block. Two
-//! blocks of one colour lie an even, non-zero number of blocks apart on
-//! some axis, at least two cells, so what they write is disjoint: the
+//! The cells are grouped into cubic blocks of 2, 4 or 8 cells a side
+//! (aligned on the Morton grid, so a block is a run of consecutive cells
+//! and of consecutive particles), and the blocks coloured by their parity
+//! on each axis: 8 colours. A particle lists only particles of the 27
+//! cells around its own, so a block's pairs write to particles within one
+//! cell of the block. Two blocks of one colour lie an even, non-zero
+//! number of blocks apart on some axis, at least two cells, so what they
+//! write is disjoint: the
 //! blocks of a colour run in parallel, the colours one after another. A
 //! particle meets at most one block of each colour, so its terms arrive in
 //! a fixed order: by colour, then within the block in particle order, then
@@ -30,18 +31,25 @@ use rayon::prelude::*;
 use super::NeighborLists;
 use crate::hash::{CellHash, CellKey};
 
-/// The particle ranges of the blocks of 2x2x2 cells, by colour.
+/// The particle ranges of the blocks of cells, by colour.
 #[derive(Clone, Debug, Default)]
 pub struct BlockColours {
     colours: [Vec<Range<u32>>; 8],
 }
 
 impl BlockColours {
-    /// The blocks of the cells of `hash` (sorted and built).
+    /// The blocks of the cells of `hash` (sorted and built), of the side
+    /// [`block_side`] picks.
     pub(super) fn rebuild<K: CellKey>(&mut self, hash: &CellHash<K>) {
+        self.rebuild_with_side(hash, block_side(hash.cells().len()));
+    }
+
+    /// The blocks of `side` cells a side (a power of two, at least 2).
+    fn rebuild_with_side<K: CellKey>(&mut self, hash: &CellHash<K>, side: i64) {
+        debug_assert!(side >= 2 && (side as u64).is_power_of_two());
         let (cells, starts) = (hash.cells(), hash.starts());
         self.colours.iter_mut().for_each(Vec::clear);
-        let block = |c: usize| cells[c].decode().div_euclid(glam::I64Vec3::splat(2));
+        let block = |c: usize| cells[c].decode().div_euclid(glam::I64Vec3::splat(side));
         let mut c = 0;
         while c < cells.len() {
             let b = block(c);
@@ -62,6 +70,23 @@ impl BlockColours {
             .map(|c| c.capacity() * size_of::<Range<u32>>())
             .sum()
     }
+}
+
+/// The side (cells) of the blocks for `cells` occupied cells: the largest
+/// of 8, 4 and 2 that still makes about 128 blocks (16 a colour), so that
+/// the blocks of a colour share the threads evenly. Larger blocks touch
+/// fewer cells outside themselves: each colour reads and writes its blocks
+/// and a one-cell shell around them, `((s + 2) / s)^3` times their cells,
+/// so the 8 colours together pass over the particles about 8 times with
+/// blocks of 2, 3.4 times with 4 and 2 times with 8. At 3 295 500
+/// particles (the dam break at `h = 0.005`, from rest) the step took 312,
+/// 275 and 262 ms with blocks of 2, 4 and 8; at 213 616 in the developed
+/// flow 20.5, 20.5 and 25.4 ms (27 blocks of 8, too few to share).
+fn block_side(cells: usize) -> i64 {
+    [8, 4]
+        .into_iter()
+        .find(|&s: &i64| cells as i64 >= 128 * s * s * s)
+        .unwrap_or(2)
 }
 
 /// `out`, written by the blocks of one colour at once.
@@ -183,7 +208,7 @@ mod tests {
 
     /// A random cloud and a lattice block, sorted, with lists of each pair
     /// once and with every pair twice.
-    fn lists(cell_size: CellSize) -> (NeighborLists, NeighborLists) {
+    fn lists(cell_size: CellSize) -> (NeighborLists, NeighborLists, SpatialHash) {
         let mut rng = SplitMix64::new(11);
         let mut points: Vec<DVec3> = (0..3000)
             .map(|_| rng.point_in(DVec3::ZERO, DVec3::splat(2.0)))
@@ -205,13 +230,22 @@ mod tests {
         let mut once = NeighborLists::default();
         once.set_each_pair_once(true);
         once.rebuild(&hash, &particles.position);
-        (once, NeighborLists::build(&hash, &particles.position))
+        let twice = NeighborLists::build(&hash, &particles.position);
+        (once, twice, hash)
     }
 
     #[test]
     fn blocks_of_one_colour_write_disjoint_particles() {
-        for cell_size in [CellSize::TwoH, CellSize::H] {
-            let (once, _) = lists(cell_size);
+        for (cell_size, side) in [CellSize::TwoH, CellSize::H]
+            .into_iter()
+            .flat_map(|c| [2, 4, 8].map(|s| (c, s)))
+        {
+            let (mut once, _, hash) = lists(cell_size);
+            let SpatialHash::Narrow(h) = &hash else {
+                unreachable!("the cloud fits 64-bit keys")
+            };
+            once.colours.rebuild_with_side(h, side);
+            let cell_size = format!("{cell_size:?}, blocks of {side}");
             let mut blocks = 0;
             for colour in &once.colours.colours {
                 let mut writer = vec![usize::MAX; once.len()];
@@ -220,7 +254,7 @@ mod tests {
                         for k in once.of(i).into_iter().map(|j| j as usize).chain([i]) {
                             assert!(
                                 writer[k] == usize::MAX || writer[k] == b,
-                                "{cell_size:?}: blocks {} and {b} both write {k}",
+                                "{cell_size}: blocks {} and {b} both write {k}",
                                 writer[k]
                             );
                             writer[k] = b;
@@ -229,7 +263,7 @@ mod tests {
                 }
                 blocks += colour.len();
             }
-            assert!(blocks > 8, "{cell_size:?}: only {blocks} blocks");
+            assert!(blocks > 8, "{cell_size}: only {blocks} blocks");
         }
     }
 
@@ -237,7 +271,7 @@ mod tests {
     /// of its whole list, on any number of threads.
     #[test]
     fn the_scatter_adds_each_pair_to_both_sides() {
-        let (once, twice) = lists(CellSize::TwoH);
+        let (once, twice, _) = lists(CellSize::TwoH);
         let count = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
