@@ -11,11 +11,10 @@
 //! cells around its own, so a block's pairs write to particles within one
 //! cell of the block. Two blocks of one colour lie an even, non-zero
 //! number of blocks apart on some axis, at least two cells, so what they
-//! write is disjoint: the
-//! blocks of a colour run in parallel, the colours one after another. A
-//! particle meets at most one block of each colour, so its terms arrive in
-//! a fixed order: by colour, then within the block in particle order, then
-//! in list order.
+//! write is disjoint: the blocks of a colour run in parallel, the colours
+//! one after another. A particle meets at most one block of each colour,
+//! so its terms arrive in a fixed order: by colour, then within the block
+//! in particle order, then in list order.
 //!
 //! This is the one module where `unsafe` is allowed: the blocks of a
 //! colour write through one shared pointer, which the colouring makes
