@@ -351,17 +351,33 @@ impl<'a, K: CellKey> Pass<'a, K> {
                 .filter(|r| !r.is_empty())
                 .map(|r| r.len() + LANES)
                 .sum();
+            let wanted = self.wanted_cells(around);
             for i in range.start + run..range.start + end {
                 if out.len() < len + room {
                     out.resize(len + room, 0);
                 }
-                let cells = self.reachable(i, &boxes);
+                let cells = self.reachable(i, &boxes) & wanted;
                 len = self.append(i, cells, around, out, len);
                 list.end(len);
             }
             run = end;
         }
         list.pack(range.start, &out[..len]);
+    }
+
+    /// The stencil cells around a cell (ranges `around`) its particles may
+    /// list: all, or for each pair once those that start after it (in cell
+    /// order the cells that start before hold only earlier particles; the
+    /// cell itself is searched from the particle on).
+    #[inline]
+    fn wanted_cells(&self, around: &[Range<u32>; 27]) -> u32 {
+        if !self.once {
+            return u32::MAX;
+        }
+        let own = around[13].start;
+        (0..27)
+            .filter(|&s| around[s].start >= own)
+            .fold(0, |m, s| m | 1 << s)
     }
 
     /// The mask of stencil cells particle `i` searches: those whose box is
@@ -391,16 +407,6 @@ impl<'a, K: CellKey> Pass<'a, K> {
         let ui = [local.x[i], local.y[i], local.z[i]];
         let xi = self.positions[i];
         let i = i as u32;
-        if self.once {
-            // Particles are in cell order: the cells that start before the
-            // particle's own hold only particles before it.
-            let own = around[13].start;
-            for (s, r) in around.iter().enumerate() {
-                if r.start < own {
-                    cells &= !(1 << s);
-                }
-            }
-        }
         while cells != 0 {
             let s = cells.trailing_zeros() as usize;
             cells &= cells - 1;
