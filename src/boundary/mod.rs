@@ -107,6 +107,17 @@ pub trait Boundary: Sync {
     ) {
     }
 
+    /// Stage 5, with the continuity density: adds the boundary points'
+    /// share of every fluid particle's `d rho / dt` (kg/m^3/s) from the
+    /// fluid's `(positions, velocities)`, weighed with `kernel`.
+    fn add_density_rate(
+        &self,
+        _kernel: &impl Kernel,
+        _fluid: (&[DVec3], &[Vec3]),
+        _rate: &mut [f32],
+    ) {
+    }
+
     /// Stage 5, with surface tension: adds the boundary's adhesion.
     fn add_adhesion(
         &self,
@@ -166,6 +177,12 @@ impl Boundary for Boundaries {
     ) {
         if let Some(s) = &self.samples {
             s.add_forces(model, fluid, acceleration);
+        }
+    }
+
+    fn add_density_rate(&self, kernel: &impl Kernel, fluid: (&[DVec3], &[Vec3]), rate: &mut [f32]) {
+        if let Some(s) = &self.samples {
+            s.add_density_rate(kernel, fluid, rate);
         }
     }
 

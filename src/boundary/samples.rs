@@ -551,6 +551,38 @@ impl Boundary for Samples {
         );
     }
 
+    /// Adds `sum_b Psi_b (v_i - v_b) . grad_i W_ib` to every fluid
+    /// particle's `d rho / dt` (kg/m^3/s): the continuity equation's share
+    /// of the samples, which stand for fluid of mass `Psi_b` moving with
+    /// the solid (the continuity form of [`Samples::add_density`]'s sum).
+    fn add_density_rate(
+        &self,
+        kernel: &impl Kernel,
+        (fluid, velocity): (&[DVec3], &[Vec3]),
+        rate: &mut [f32],
+    ) {
+        let rho0 = self.rest_density;
+        let radius_squared = kernel.radius_squared();
+        self.gather(
+            rate,
+            |i, list| {
+                let mut sum = 0.0;
+                for &b in list {
+                    let b = b as usize;
+                    let d = (fluid[i] - self.position[b]).as_vec3();
+                    let r2 = d.length_squared();
+                    if r2 == 0.0 || r2 >= radius_squared {
+                        continue;
+                    }
+                    let relative = velocity[i] - self.velocity.get(b).copied().unwrap_or(Vec3::ZERO);
+                    sum += self.volume[b] * kernel.gradient_factor(r2.sqrt()) * relative.dot(d);
+                }
+                Some(rho0 * sum)
+            },
+            |o, v| *o += v,
+        );
+    }
+
     /// Adds the adhesion of the solids that have one
     /// ([`SurfaceTension::adhesion`] weighted by the fluid particles a sample's
     /// volume holds and its solid's adhesion).

@@ -117,6 +117,11 @@ pub trait Physics: Send + Sync + std::fmt::Debug {
         acceleration: &mut [Vec3],
     );
 
+    /// Stage 6, for a model that integrates its densities: advances every
+    /// particle's `density` (kg/m^3) over the step `dt` (s) at the rate its
+    /// last stage 5 found. Nothing for a model that sums them.
+    fn advance_density(&self, _density: &mut [f32], _dt: f64) {}
+
     /// The force (N) the fluid exerts on each of the `samples` at the
     /// state `input` (the reaction to their share of stage 5).
     fn sample_forces(&self, samples: &Samples, input: &ForceInput<'_>) -> Vec<DVec3>;

@@ -29,6 +29,8 @@ pub struct SceneFile {
     pub c0: Option<S<f64>>,
     pub alpha: Option<S<f64>>,
     pub kernel: Option<S<KernelName>>,
+    pub density: Option<S<DensityName>>,
+    pub density_diffusion: Option<S<f64>>,
     pub surface_tension: Option<S<f64>>,
     pub tension_model: Option<S<TensionModelName>>,
     pub mass: Option<S<f64>>,
@@ -115,6 +117,16 @@ pub enum TensionModelName {
     Stress,
     /// The pair cohesion alone.
     Pairwise,
+}
+
+/// How `wcsph` finds its densities (`density`).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DensityName {
+    /// Summed over the neighbours every step.
+    Summation,
+    /// Integrated from the continuity equation.
+    Continuity,
 }
 
 /// How lattice coordinates are generated.

@@ -32,7 +32,7 @@ use crate::solids::Solid;
 use crate::sources::{Emitter, Sink};
 use file::{S, SceneFile, ShapeName};
 pub use fill::{InitialState, MAX_PARTICLES, particle_estimate};
-pub use model::{CourseParams, Model, WcsphParams};
+pub use model::{CourseParams, DEFAULT_DENSITY_DIFFUSION, DensityForm, Model, WcsphParams};
 pub use output::{Compression, Encoding, Output, PointArray};
 pub use tension::{Tension, TensionModel};
 use validate::Validator;

@@ -1,8 +1,8 @@
 //! Consumes a scene file's model keys (`model`, `k`, `mu`, `c0`, `alpha`,
-//! `kernel`, the surface tension) and produces the scene's [`Model`]: the
+//! `kernel`, `density`, `density_diffusion`, the surface tension) and produces the scene's [`Model`]: the
 //! physics model with the parameters only it takes.
 
-use super::file::{ModelName, SceneFile};
+use super::file::{DensityName, ModelName, SceneFile};
 use super::tension::Tension;
 use super::validate::Validator;
 use crate::error::SceneError;
@@ -41,9 +41,32 @@ pub struct WcsphParams {
     pub alpha: f64,
     /// The smoothing kernel.
     pub kernel: KernelName,
+    /// How the densities are found. Checkpoints written before the key
+    /// existed ran the summation.
+    #[serde(default)]
+    pub density: DensityForm,
     /// Surface tension and the walls' adhesion.
     pub tension: Tension,
 }
+
+/// How `wcsph` finds its densities.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum DensityForm {
+    /// `rho_i = m sum_j W_ij` every step.
+    #[default]
+    Summation,
+    /// `d rho_i / dt` from the continuity equation, integrated with the
+    /// positions, with the diffusive term of Fourtakas et al. (2019) of
+    /// coefficient `delta` (0: none).
+    Continuity {
+        /// The diffusion coefficient `delta` of `delta h c0`.
+        delta: f64,
+    },
+}
+
+/// The density diffusion coefficient `delta` unless a scene sets one: the
+/// value of Molteni & Colagrossi (2009) and of DualSPHysics' examples.
+pub const DEFAULT_DENSITY_DIFFUSION: f64 = 0.1;
 
 impl Model {
     /// The model's name in a scene file's `model`.
@@ -99,6 +122,7 @@ pub(super) struct ModelKeys {
     pub sound_speed: Option<f64>,
     pub alpha: f64,
     pub kernel: KernelName,
+    pub density: DensityForm,
 }
 
 impl ModelKeys {
@@ -114,6 +138,7 @@ impl ModelKeys {
                 sound_speed: self.sound_speed.unwrap_or_else(default_c0),
                 alpha: self.alpha,
                 kernel: self.kernel,
+                density: self.density,
                 tension,
             }),
         }
@@ -142,6 +167,7 @@ impl Validator<'_> {
             }
             k => k.map(|k| k.into_inner()).unwrap_or_default(),
         };
+        let density = self.density_keys(name, f)?;
         Ok(ModelKeys {
             name,
             stiffness,
@@ -149,6 +175,41 @@ impl Validator<'_> {
             sound_speed,
             alpha,
             kernel,
+            density,
         })
+    }
+
+    /// `density` and `density_diffusion` (only with `wcsph`; the diffusion
+    /// only with the continuity density).
+    fn density_keys(&self, name: ModelName, f: &mut SceneFile) -> Result<DensityForm, SceneError> {
+        let form = f.density.take();
+        let diffusion = f.density_diffusion.take();
+        if name == ModelName::Course
+            && let Some(span) = form.as_ref().map(|k| k.span()).or(diffusion.as_ref().map(|d| d.span()))
+        {
+            return Err(self.error(
+                span,
+                "`density` and `density_diffusion` choose how `model = \"wcsph\"` finds its \
+                 densities; the course model sums them"
+                    .into(),
+            ));
+        }
+        let form = form.map_or(DensityName::Continuity, |f| f.into_inner());
+        match form {
+            DensityName::Summation => match diffusion {
+                Some(d) => Err(self.error(
+                    d.span(),
+                    "`density_diffusion` is a term of the continuity density: it needs \
+                     `density = \"continuity\"`"
+                        .into(),
+                )),
+                None => Ok(DensityForm::Summation),
+            },
+            DensityName::Continuity => {
+                let delta =
+                    self.in_closed("density_diffusion", diffusion, DEFAULT_DENSITY_DIFFUSION, 0.0, 1.0)?;
+                Ok(DensityForm::Continuity { delta })
+            }
+        }
     }
 }

@@ -66,8 +66,10 @@ pub struct Clock {
 
 /// The complete state of a simulation between two steps, everything a
 /// checkpoint needs to continue exactly: the particles in their current
-/// order and the clock. The hash, the lists and the densities are derived
-/// from the positions and recomputed on restore, bit for bit.
+/// order and the clock. The hash and the lists are derived from the
+/// positions and recomputed on restore, bit for bit, and so are the
+/// densities of a model that sums them; a model that integrates them
+/// (`wcsph`'s continuity density) continues from the densities held.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimState {
     /// The particles, in their current (cell) order.
@@ -286,7 +288,7 @@ impl Simulation {
     ///    gravity over the lists, the boundaries' share included; the
     ///    inflows' channels feel gravity alone;
     /// 6. integrate: the leapfrog (its start step the first time), then the
-    ///    walls;
+    ///    walls, and the densities of a model that integrates them;
     /// 7. remove the particles that left through open sides or entered a
     ///    sink;
     /// 8. let in the layers of the emitters that are due.
@@ -540,6 +542,8 @@ impl Simulation {
             let last = p.last_dt;
             integrate::leapfrog_step(&mut self.particles, last, dt, walls, &mut self.escaped)
         };
+        self.physics
+            .advance_density(&mut self.particles.density, dt);
         p.steps += 1;
         p.last_dt = dt;
         p.time = match self.time_step {

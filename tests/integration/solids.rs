@@ -26,26 +26,7 @@ fn refused(text: &str) -> String {
 
 /// A quasi-2-D tank (5 layers thick), water 0.25 m deep, gravity ramped
 /// over 0.3 s, with a box on the floor 0.08 m high: depth of its top 0.17 m.
-const SUBMERGED_BOX: &str = r#"
-model = "wcsph"
-spacing = 0.01
-lattice = "staggered"
-dt = "auto"
-gravity_ramp = 0.3
-frames = 2
-frame_interval = 0.5
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.3, 0.4, 0.05]
-[[body]]
-shape = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.3, 0.25, 0.05]
-[[solid]]
-shape = "box"
-min = [0.1, 0.0, 0.0]
-max = [0.2, 0.08, 0.05]
-"#;
+const SUBMERGED_BOX: &str = include_str!("../data/submerged_box.toml");
 
 #[test]
 fn the_fill_leaves_half_a_spacing_around_every_solid() {

@@ -1,7 +1,9 @@
-//! Consumes cell-sorted positions, their neighbour lists and the walls'
-//! mirror images and produces each particle's `wcsph` density by summation.
+//! Consumes cell-sorted positions (and for the continuity form velocities
+//! and densities), their neighbour lists and the walls' mirror images and
+//! produces each particle's `wcsph` density by summation, or its rate of
+//! change by the continuity equation with density diffusion.
 
-use glam::DVec3;
+use glam::{DVec3, Vec3};
 
 use crate::boundary::Boundary;
 use crate::kernel::Kernel;
@@ -41,5 +43,92 @@ pub fn summation<K: Kernel>(
             }
         }
         mass * sum
+    });
+}
+
+/// What the continuity equation's rate ([`rate`]) needs besides the state.
+#[derive(Clone, Copy, Debug)]
+pub struct Continuity<'a, K: Kernel> {
+    /// Kernel.
+    pub kernel: &'a K,
+    /// Particle mass (kg).
+    pub mass: f32,
+    /// `delta h c0` (m^2/s), the diffusion's strength (`h = H / 2`); 0 for
+    /// none.
+    pub diffusion: f32,
+    /// Reference density `rho0` (kg/m^3).
+    pub rest_density: f32,
+    /// `1 / c0^2` (s^2/m^2).
+    pub inverse_c0_squared: f32,
+    /// Gravity (m/s^2).
+    pub gravity: Vec3,
+}
+
+impl<K: Kernel> Continuity<'_, K> {
+    /// `rho^H_j - rho^H_i` (kg/m^3) for `d = x_i - x_j`: how much denser the
+    /// Tait equation of state makes a fluid at rest under gravity at `x_j`
+    /// than at `x_i` (Fourtakas et al. 2019, eq. 17): `rho0 ((1 + y)^(1/7)
+    /// - 1)` with `y = 7 rho0 g . (x_j - x_i) / (rho0 c0^2)`, here to second
+    /// order in `y / 7 = -g . d / c0^2`, below 10^-3 on every shipped scene
+    /// (so the neglected third order is under 10^-9 rho0).
+    #[inline(always)]
+    fn hydrostatic_difference(&self, d: Vec3) -> f32 {
+        let y = -self.gravity.dot(d) * self.inverse_c0_squared;
+        self.rest_density * y * (1.0 - 3.0 * y)
+    }
+}
+
+/// Writes `d rho_i / dt` (kg/m^3/s) of every particle into `out`, the
+/// continuity equation with the diffusive term of Fourtakas et al. (2019,
+/// Comput. Fluids 190:346, eqs. 14-17), as DualSPHysics ships it:
+///
+/// `d rho_i/dt = sum_j m (v_i - v_j) . grad_i W_ij
+///             + 2 delta h c0 sum_j (rho_j - rho_i - rho^H_ji) (x_j - x_i) . grad_i W_ij / r_ij^2 m / rho_j`
+///
+/// The first sum runs over the neighbours and their mirror images across
+/// the walls near the particle (and the particle's own), with the images'
+/// mirrored velocities, so the walls compress the fluid that moves into
+/// them. The diffusion (Molteni & Colagrossi 2009's term with the dynamic
+/// density `rho_j - rho_i` less its hydrostatic part `rho^H_ji`, so that a
+/// fluid at rest under gravity keeps its density gradient) runs over the
+/// fluid alone: images and boundary samples carry no density of their own
+/// to diffuse (Fourtakas et al. 2019 sec. 3.2). `(x_j - x_i) . grad_i W_ij
+/// / r^2 = -g(r)` for `grad_i W_ij = g(r) (x_i - x_j)`.
+pub fn rate<K: Kernel>(
+    neighbors: &NeighborLists,
+    (positions, velocities, density): (&[DVec3], &[Vec3], &[f32]),
+    c: &Continuity<'_, K>,
+    walls: &impl Boundary,
+    out: &mut [f32],
+) {
+    let kernel = c.kernel;
+    let radius_squared = kernel.radius_squared();
+    neighbors.gather(out, |i, list| {
+        let (xi, vi, rho_i) = (positions[i], velocities[i], density[i]);
+        let (mut divergence, mut diffusion) = (0.0f32, 0.0f32);
+        for j in list {
+            let j = j as usize;
+            let d = (xi - positions[j]).as_vec3();
+            let r2 = d.length_squared();
+            if r2 == 0.0 || r2 >= radius_squared {
+                continue;
+            }
+            let g = kernel.gradient_factor(r2.sqrt());
+            divergence += g * (vi - velocities[j]).dot(d);
+            let rho_j = density[j];
+            diffusion += g * (rho_j - rho_i - c.hydrostatic_difference(d)) / rho_j;
+        }
+        for mirror in walls.images(xi).iter() {
+            for j in list.into_iter().map(|j| j as usize).chain([i]) {
+                let d = (xi - mirror.position(positions[j])).as_vec3();
+                let r2 = d.length_squared();
+                if r2 == 0.0 || r2 >= radius_squared {
+                    continue;
+                }
+                let g = kernel.gradient_factor(r2.sqrt());
+                divergence += g * (vi - mirror.velocity(velocities[j])).dot(d);
+            }
+        }
+        c.mass * (divergence - 2.0 * c.diffusion * diffusion)
     });
 }

@@ -52,6 +52,22 @@ impl<K: Kernel> WcsphForce<K> {
         self.pressure_scale * self.pressure(density) / (density * density)
     }
 
+    /// The pressure term `s p_b / rho^2` of a boundary point `b` (a mirror
+    /// image or a solid's sample) that stands for the fluid of a particle
+    /// of pressure term `term` and density `rho` carried to it: `p_b = p +
+    /// rho g . (x_b - x)` (`head` = `g . (x_b - x)`, m^2/s^2), the pressure
+    /// extrapolated with the hydrostatic head as Adami, Hu & Adams (2012,
+    /// J. Comput. Phys. 231:7057, eq. 27) do for a wall particle, here from
+    /// the one particle the point stands for (so the term does not depend
+    /// on any sum, nor on its order), clamped at 0 as the equation of
+    /// state is. Mirrored pressure alone (`p_b = p`) leaves the fluid next
+    /// to a floor to carry its weight by compressing (a box top read 1.068
+    /// `rho0 g d`, `tests/integration/solids.rs`).
+    #[inline(always)]
+    pub fn extrapolated_term(&self, term: f32, rho: f32, head: f32) -> f32 {
+        (term + self.pressure_scale * head / rho).max(0.0)
+    }
+
     /// The acceleration (m/s^2) of particle `i` from a partner `j` at
     /// offset `d = x_i - x_j` (m) of mass `m_j` (kg), with their
     /// [`WcsphForce::pressure_term`]s and densities and their relative
@@ -96,7 +112,9 @@ impl<K: Kernel> WcsphForce<K> {
 ///   the mean density;
 /// - the same pair terms with the mirror images of the neighbours (and of
 ///   the particle itself) across the walls near it (`walls.images`):
-///   free-slip walls that hold the fluid by its own pressure.
+///   free-slip walls that hold the fluid by its own pressure, carried to
+///   the image with its hydrostatic head
+///   ([`WcsphForce::extrapolated_term`]).
 ///
 /// Each pair's term is antisymmetric bit for bit (its operands commute), so
 /// momentum is conserved to round-off of the sums.
@@ -126,28 +144,26 @@ pub fn momentum<K: Kernel>(
     let (position, velocity, density) = (input.position, input.velocity, input.density);
     neighbors.gather(acceleration, |i, list| {
         let (xi, vi, rho_i, term_i) = (position[i], velocity[i], density[i], terms[i]);
-        let partner = |xj: DVec3, vj: Vec3, j: usize| {
-            let d = (xi - xj).as_vec3();
-            let pair = (terms[j], density[j]);
+        let partner = |xj: DVec3, vj: Vec3, (term_j, rho_j): (f32, f32)| {
             force.pair(
-                (d, vi - vj),
-                (term_i, pair.0),
-                (rho_i, pair.1),
+                ((xi - xj).as_vec3(), vi - vj),
+                (term_i, term_j),
+                (rho_i, rho_j),
                 (force.mass, true),
             )
         };
         let mut a = force.gravity;
         for j in list {
             let j = j as usize;
-            a += partner(position[j], velocity[j], j);
+            a += partner(position[j], velocity[j], (terms[j], density[j]));
         }
         for mirror in walls.images(xi).iter() {
             for j in list.into_iter().map(|j| j as usize).chain([i]) {
-                a += partner(
-                    mirror.position(position[j]),
-                    mirror.velocity(velocity[j]),
-                    j,
-                );
+                let image = mirror.position(position[j]);
+                let rho_j = density[j];
+                let head = force.gravity.dot((image - position[j]).as_vec3());
+                let term = force.extrapolated_term(terms[j], rho_j, head);
+                a += partner(image, mirror.velocity(velocity[j]), (term, rho_j));
             }
         }
         if let Some((t, stress)) = tension {

@@ -1,6 +1,7 @@
 //! Consumes a `wcsph` scene and produces its model: weakly compressible SPH
 //! (Monaghan 1994, 2005; Becker & Teschner 2007) over any [`Kernel`]: the
-//! summation density ([`density`]), the Tait equation of state, the
+//! density by summation or by the continuity equation with density
+//! diffusion ([`density`]), the Tait equation of state, the
 //! momentum equation with artificial viscosity and surface tension
 //! ([`forces`]), free-slip walls of mirror images, and the solids'
 //! boundary samples with the pair term of [`Wcsph::sample_pair`].
@@ -9,6 +10,7 @@ pub mod density;
 pub mod forces;
 
 use glam::{DVec3, Mat3, Vec3};
+use rayon::prelude::*;
 
 use super::{ForceInput, MassRule, Physics};
 use crate::boundary::{
@@ -18,7 +20,7 @@ use crate::geometry::Plane;
 use crate::kernel::Kernel;
 use crate::neighbors::NeighborLists;
 use crate::peers::Peers;
-use crate::scene::{Scene, Tension, WcsphParams};
+use crate::scene::{DensityForm, Scene, Tension, WcsphParams};
 use crate::tension::{SurfaceTension, stress};
 pub use forces::WcsphForce;
 
@@ -52,6 +54,12 @@ pub struct Wcsph<K: Kernel> {
     pressure_terms: Vec<f32>,
     /// Scratch: every particle's surface stress term `Pi / rho^2`.
     stress_terms: Vec<Mat3>,
+    /// `delta h c0` (m^2/s) of the continuity density; `None` for the
+    /// summation.
+    continuity: Option<f32>,
+    /// Scratch of the continuity density: every particle's `d rho / dt`
+    /// at the last stage 5 (kg/m^3/s).
+    density_rate: Vec<f32>,
 }
 
 impl<K: Kernel> Wcsph<K> {
@@ -76,7 +84,70 @@ impl<K: Kernel> Wcsph<K> {
             tension: None,
             pressure_terms: Vec::new(),
             stress_terms: Vec::new(),
+            continuity: match params.density {
+                DensityForm::Summation => None,
+                DensityForm::Continuity { delta } => {
+                    Some((delta * 0.5 * scene.support_radius * params.sound_speed) as f32)
+                }
+            },
+            density_rate: Vec::new(),
         }
+    }
+
+    /// Stage 4 of the continuity density: the particles that have none yet
+    /// (a fill or an emitter's layer, density 0) get the summation's, but
+    /// at least `rho0` (at a free surface the summation misses the mass
+    /// beyond it, which the continuity equation would keep as a lasting
+    /// deficit); the others keep the density they carry.
+    fn weigh_new(
+        &self,
+        neighbors: &NeighborLists,
+        positions: &[DVec3],
+        boundaries: &Boundaries,
+        out: &mut [f32],
+    ) {
+        if !out.contains(&0.0) {
+            return;
+        }
+        let f = &self.force;
+        let mut summed = vec![0.0; out.len()];
+        density::summation(neighbors, positions, f.mass, &f.kernel, boundaries, &mut summed);
+        boundaries.add_density(&f.kernel, positions, &mut summed);
+        for (rho, new) in out.iter_mut().zip(summed) {
+            if *rho == 0.0 {
+                *rho = new.max(f.rest_density);
+            }
+        }
+    }
+
+    /// Stage 5 of the continuity density: every particle's `d rho / dt`,
+    /// the copies' from their owners.
+    fn density_rate(
+        &mut self,
+        neighbors: &NeighborLists,
+        input: &ForceInput<'_>,
+        boundaries: &Boundaries,
+        peers: &mut dyn Peers,
+    ) {
+        let Some(diffusion) = self.continuity else {
+            return;
+        };
+        let f = &self.force;
+        let c0 = f.sound_speed;
+        let continuity = density::Continuity {
+            kernel: &f.kernel,
+            mass: f.mass,
+            diffusion,
+            rest_density: f.rest_density,
+            inverse_c0_squared: 1.0 / (c0 * c0),
+            gravity: f.gravity,
+        };
+        let state = (input.position, input.velocity, input.density);
+        self.density_rate.resize(input.density.len(), 0.0);
+        density::rate(neighbors, state, &continuity, boundaries, &mut self.density_rate);
+        let fluid = (input.position, input.velocity);
+        boundaries.add_density_rate(&f.kernel, fluid, &mut self.density_rate);
+        peers.share_density(&mut self.density_rate);
     }
 
     /// With surface tension: every particle's surface stress term, the
@@ -119,16 +190,19 @@ impl<K: Kernel> BoundaryTerms for Wcsph<K> {
     }
 
     /// The pair term of Akinci et al. (2012, eqs. 10-11) against a sample
-    /// standing for fluid mass `Psi_b`, with the particle's own density and
-    /// pressure mirrored onto it (`p_b = p_i`, `rho_b = rho_i`), and the
-    /// viscosity against the solid's velocity where the solid is no-slip.
+    /// standing for fluid mass `Psi_b`, with the particle's own density
+    /// (`rho_b = rho_i`) and its pressure carried to the sample with the
+    /// hydrostatic head (`p_b = p_i + rho_i g . (x_b - x_i)`,
+    /// [`WcsphForce::extrapolated_term`]), and the viscosity against the
+    /// solid's velocity where the solid is no-slip.
     fn sample_pair(&self, fluid: &FluidPoint, sample: &SamplePoint) -> Vec3 {
         let f = &self.force;
         let rho = fluid.density;
         let term = f.pressure_scale * fluid.pressure / (rho * rho);
+        let head = -f.gravity.dot(sample.offset);
         f.pair(
             (sample.offset, sample.relative_velocity),
-            (term, term),
+            (term, f.extrapolated_term(term, rho, head)),
             (rho, rho),
             (sample.mass, sample.no_slip),
         )
@@ -223,6 +297,9 @@ impl<K: Kernel> Physics for Wcsph<K> {
         boundaries: &Boundaries,
         out: &mut [f32],
     ) {
+        if self.continuity.is_some() {
+            return self.weigh_new(neighbors, positions, boundaries, out);
+        }
         let f = &self.force;
         density::summation(neighbors, positions, f.mass, &f.kernel, boundaries, out);
         boundaries.add_density(&f.kernel, positions, out);
@@ -253,6 +330,31 @@ impl<K: Kernel> Physics for Wcsph<K> {
         if let Some(t) = &self.tension {
             boundaries.add_adhesion(t, input.position, acceleration);
         }
+        self.density_rate(neighbors, input, boundaries, peers);
+    }
+
+    /// `rho = max(rho + dt d rho / dt, rho0)` with the continuity density.
+    ///
+    /// Below `rho0` the clamped Tait equation gives no pressure, so a
+    /// density there says nothing the pressure uses; but spray and an
+    /// expanding splash would keep lowering it (the funnel's spray reached
+    /// 0.15 `rho0` in 0.3 s), and the diffusion, which weighs each partner
+    /// by its volume `m / rho_j`, then drives the fluid those particles
+    /// fall back into far beyond any physical density (1.55 `rho0` at
+    /// 0.32 s). Held at `rho0`, a particle that leaves the fluid keeps the
+    /// volume of one at rest, as the summation density's free surface
+    /// does with its pressure clamp.
+    fn advance_density(&self, density: &mut [f32], dt: f64) {
+        if self.continuity.is_none() {
+            return;
+        }
+        debug_assert_eq!(density.len(), self.density_rate.len());
+        let (dt, rho0) = (dt as f32, self.force.rest_density);
+        density
+            .par_iter_mut()
+            .zip(self.density_rate.par_iter())
+            .with_min_len(4096)
+            .for_each(|(rho, rate)| *rho = (*rho + dt * rate).max(rho0));
     }
 
     fn sample_forces(&self, samples: &Samples, input: &ForceInput<'_>) -> Vec<DVec3> {
@@ -267,6 +369,7 @@ impl<K: Kernel> Physics for Wcsph<K> {
         self.planes.capacity() * size_of::<Plane>()
             + self.pressure_terms.capacity() * size_of::<f32>()
             + self.stress_terms.capacity() * size_of::<Mat3>()
+            + self.density_rate.capacity() * size_of::<f32>()
     }
 
     fn clone_box(&self) -> Box<dyn Physics> {
