@@ -15,8 +15,9 @@
 //! the [`cli`], and [`surface`] reconstructs the fluid's free surface of
 //! its frames; [`distributed`] partitions a scene's cells among processes
 //! and runs a simulation over several of them, each stepping its part with
-//! the [`peers`] it trades with. [`measure`] compares runs with experiment,
-//! [`bench`] times them; [`error`] is the library's one error type, [`os`]
+//! the [`peers`] it trades with. [`probes`] reads a run's pressure probes
+//! and height gauges into its `NAME_probes.csv`; [`measure`] compares runs
+//! with experiment, [`bench`] times them; [`error`] is the library's one error type, [`os`]
 //! the machine's memory, [`random`] the seeded generator of the benchmarks,
 //! tools and tests.
 
@@ -36,6 +37,7 @@ pub mod os;
 pub mod particles;
 pub mod peers;
 pub mod physics;
+pub mod probes;
 pub mod random;
 pub mod run;
 pub mod scene;

@@ -10,6 +10,7 @@ mod integration {
     mod neighbors;
     mod output;
     mod physics;
+    mod probes;
     mod ranks;
     mod readers;
     mod solids;

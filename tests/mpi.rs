@@ -2,6 +2,7 @@
 //! on 1 to 4 processes and produces checks of distributed runs: frames
 //! bit-identical to the run of one process (positions, velocities and
 //! densities by id) for the dam break, the rain scene and a `wcsph` scene;
+//! a scene's probes file byte-identical to that of one process;
 //! a rank that fails stops the job with an error naming it; a rank that is
 //! killed stops the job instead of hanging it, and the run resumes from its
 //! checkpoint on another number of processes with the same frames.
@@ -145,6 +146,38 @@ fn rain_on_2_and_4_processes_is_bit_identical_and_exchanges_nothing() {
 fn wcsph_on_2_and_3_processes_is_bit_identical_to_one_process() {
     let args = ["--frames", "4", "--set", "model=\"wcsph\""];
     check_equal_to_one_process(&shipped("martin_moyce"), "martin_moyce", &args, &[2, 3]);
+}
+
+#[test]
+fn a_scenes_probes_file_on_2_processes_is_that_of_one_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("probed.toml");
+    std::fs::write(
+        &scene,
+        "model = \"wcsph\"\nspacing = 0.01\nlattice = \"staggered\"\ndt = \"auto\"\n\
+         frames = 4\nframe_interval = 0.02\n\
+         [domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.3, 0.25, 0.04]\n\
+         [[body]]\nshape = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.1, 0.2, 0.04]\n\
+         [[probe]]\nname = \"wall\"\nposition = [0.3, 0.01, 0.02]\nfilter = 0.005\n\
+         [[probe]]\nname = \"back\"\nposition = [0.0, 0.05, 0.02]\n\
+         [[gauge]]\nname = \"column\"\nposition = [0.03, 0.0, 0.02]\n",
+    )
+    .unwrap();
+    let scene = scene.display().to_string();
+    let run = |ranks: usize| {
+        let out = dir.path().join(format!("ranks{ranks}"));
+        let path = out.display().to_string();
+        let args = ["run", &scene, "--out", &path, "--threads", "1"];
+        let output = match ranks {
+            1 => Command::new(sparsph()).args(args).output().unwrap(),
+            n => mpirun(n, &args).output().unwrap(),
+        };
+        succeeded(output, &format!("the run on {ranks} ranks"));
+        std::fs::read(out.join("probed_probes.csv")).unwrap()
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(one.len() > 1000, "{} bytes", one.len());
+    assert!(one == two, "the probes file differs on 2 ranks");
 }
 
 #[test]

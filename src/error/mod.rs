@@ -133,6 +133,19 @@ pub enum Error {
         message: String,
     },
 
+    /// A run's probes file (`NAME_probes.csv`) cannot be continued: a
+    /// resume needs its rows up to the checkpoint, which rebuild the
+    /// moving averages.
+    #[error("{}{}: {message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+    ProbesFile {
+        /// The file.
+        path: PathBuf,
+        /// The offending line (1-based), where there is one.
+        line: Option<usize>,
+        /// What is wrong, and what to do.
+        message: String,
+    },
+
     /// The call needs a capability this build of sparsph leaves out.
     #[error("this sparsph was built without {what}; build it with {how}")]
     NotBuilt {

@@ -5,7 +5,9 @@
 
 use glam::DVec3;
 
-use crate::kernel::{Kernel, WendlandKernel};
+use crate::kernel::Kernel;
+pub use crate::probes::in_body;
+use crate::probes::pressure;
 use crate::run::advance_to_frame;
 use crate::scene::Scene;
 use crate::sim::Simulation;
@@ -13,30 +15,18 @@ use crate::sim::Simulation;
 pub mod droplet;
 pub mod spheric;
 
-/// The pressure the fluid exerts at `point` (Pa): the Shepard mean over the
-/// fluid within the kernel's support of `p_f + rho_f g . (point - x_f)`,
-/// the fluid's pressure carried to the point with its hydrostatic head
-/// (Adami, Hu & Adams 2012, eq. 27, as for a wall particle); 0 where no
-/// fluid is near (the sensor is dry).
-pub fn pressure_at(
-    sim: &Simulation,
-    pressures: &[f32],
-    kernel: &WendlandKernel,
-    gravity: DVec3,
-    point: DVec3,
-) -> f64 {
-    let p = sim.particles();
-    let (mut weight, mut sum) = (0.0, 0.0);
-    for ((x, &rho), &pf) in p.position.iter().zip(&p.density).zip(pressures) {
-        let r = point - *x;
-        let d = r.length();
-        if d < kernel.support_radius as f64 {
-            let w = kernel.value(d as f32) as f64;
-            weight += w;
-            sum += w * (pf as f64 + rho as f64 * gravity.dot(r));
-        }
-    }
-    if weight > 0.0 { sum / weight } else { 0.0 }
+/// The pressure the fluid exerts at `point` (Pa), as a `[[probe]]` there
+/// reads it ([`crate::probes::pressure`]): the Shepard mean over the fluid
+/// within `kernel`'s support of `p_f + rho_f g . (point - x_f)`, the
+/// fluid's pressure carried to the point with its hydrostatic head (Adami,
+/// Hu & Adams 2012, eq. 27, as for a wall particle), summed in id order;
+/// 0 where the fluid's kernel-weighted volume there is below
+/// [`crate::probes::DRY_VOLUME`] (the sensor is dry). `sim`'s particles
+/// carry the densities; each particle's pressure comes from the model's
+/// equation of state.
+pub fn pressure_at<K: Kernel>(sim: &Simulation, kernel: &K, gravity: DVec3, point: DVec3) -> f64 {
+    let mut terms = pressure::terms(sim, kernel, gravity, &[point]);
+    pressure::reduce(&mut terms, 1)[0]
 }
 
 /// The mean pressure (Pa) the fluid exerts on a patch of a solid's face, as
@@ -73,34 +63,6 @@ pub fn face_pressure(
         }
     }
     if area > 0.0 { push / area } else { 0.0 }
-}
-
-/// True for the particles that have at least `min_neighbors` others within
-/// `radius`: the body of the fluid, as opposed to isolated spray.
-/// O(N log N) through a sort on x; meant for analysis, not the step.
-pub fn in_body(positions: &[DVec3], radius: f64, min_neighbors: usize) -> Vec<bool> {
-    let mut order: Vec<usize> = (0..positions.len()).collect();
-    order.sort_by(|&a, &b| positions[a].x.total_cmp(&positions[b].x));
-    let r2 = radius * radius;
-    let mut keep = vec![false; positions.len()];
-    for (k, &i) in order.iter().enumerate() {
-        let xi = positions[i];
-        let mut count = 0;
-        for &j in order[k + 1..].iter() {
-            if positions[j].x - xi.x >= radius {
-                break;
-            }
-            count += usize::from(positions[j].distance_squared(xi) < r2);
-        }
-        for &j in order[..k].iter().rev() {
-            if xi.x - positions[j].x >= radius {
-                break;
-            }
-            count += usize::from(positions[j].distance_squared(xi) < r2);
-        }
-        keep[i] = count >= min_neighbors;
-    }
-    keep
 }
 
 /// The leading edge of the fluid on the floor, as Martin & Moyce measured

@@ -1,119 +1,65 @@
-//! Consumes a run of the SPHERIC Test 2 scene (`scenes/spheric_test2.toml`)
-//! and the experiment's traces (`tests/data/spheric_test2.csv`) and produces
-//! the probes as the experiment measured them, water heights H1-H4 and
-//! pressures P1-P4 on the box face (read two ways: the fluid's pressure
-//! carried to the sensor, and the force on the face around it), and their
-//! errors against the traces.
+//! Consumes a run of the SPHERIC Test 2 scene (`scenes/spheric_test2.toml`,
+//! whose `[[probe]]` P1-P8 and `[[gauge]]` H1-H4 stand where the MARIN
+//! experiment's sensors did) read back from its `NAME_probes.csv`, and the
+//! experiment's traces (`tests/data/spheric_test2.csv`), and produces the
+//! probes as the comparison needs them and their errors against the
+//! traces: the water heights' mean errors and P1's first peak.
 
-use glam::DVec3;
+use crate::probes::ProbeTable;
 
-use super::{face_pressure, in_body, pressure_at};
-use crate::kernel::{Kernel, WendlandKernel};
-use crate::run::frame_end;
-use crate::scene::Scene;
-use crate::sim::Simulation;
+/// The scene's pressure probes: P1-P4 on the box face towards the water,
+/// P5-P8 on its top (`scenes/spheric_test2.toml`).
+pub const PRESSURE_COLUMNS: [&str; 8] = ["P1", "P2", "P3", "P4", "P5", "P6", "P7", "P8"];
 
-/// Where the experiment's height probes stand (x, y in m; heights along z).
-pub const HEIGHT_PROBES: [(f64, f64); 4] = [(0.496, 0.5), (0.992, 0.5), (1.488, 0.5), (2.638, 0.5)];
+/// The scene's height gauges.
+pub const HEIGHT_COLUMNS: [&str; 4] = ["H1", "H2", "H3", "H4"];
 
-/// The pressure sensors on the box face towards the water (m): the face
-/// `x = 0.8245`, the middle of the box's width, heights 0.021-0.141 m.
-pub const PRESSURE_PROBES: [DVec3; 4] = [
-    DVec3::new(0.8245, 0.4965, 0.021),
-    DVec3::new(0.8245, 0.4965, 0.061),
-    DVec3::new(0.8245, 0.4965, 0.101),
-    DVec3::new(0.8245, 0.4965, 0.141),
-];
-
-/// One time of a run: `pressure[k]` is sensor P(k+1) (Pa), `height[k]` probe
-/// H(k+1) (m).
+/// One row of a run's probes: `pressure[k]` is sensor P(k+1) (Pa),
+/// `height[k]` gauge H(k+1) (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
     /// Simulated time (s).
     pub time: f64,
-    /// P1-P4 (Pa), the fluid's pressure carried to the sensor
-    /// ([`pressure_at`]).
-    pub pressure: [f64; 4],
-    /// P1-P4 (Pa) as a membrane reads them: the force on the box face's
-    /// samples within one support radius of the sensor over their area
-    /// ([`face_pressure`]); the dry part of that disc reads 0.
-    pub face: [f64; 4],
+    /// P1-P8 (Pa) as the run read them (`crate::probes::pressure`).
+    pub pressure: [f64; 8],
+    /// P1-P8 (Pa) after the scene's trailing moving average (`filter`).
+    pub filtered: [f64; 8],
     /// H1-H4 (m).
     pub height: [f64; 4],
 }
 
-/// The height of the water at `(x, y)`, as a wave probe reads it: the top
-/// of the highest particle of the fluid's body (at least 3 others within 2
-/// spacings: spray does not count) within one spacing of the vertical
-/// line through the probe; 0 where there is none. The top of a particle is
-/// its centre plus half a spacing, where its lattice cube ends.
-pub fn water_height(positions: &[DVec3], spacing: f64, x: f64, y: f64) -> f64 {
-    let near = |p: &DVec3, r: f64| (p.x - x).powi(2) + (p.y - y).powi(2) < r * r;
-    // The body test needs the neighbours around the column too.
-    let around: Vec<DVec3> = positions
+/// The samples of a run's probes file: the columns P1-P8, their
+/// `_filtered` columns and H1-H4, by name.
+pub fn samples(table: &ProbeTable) -> Result<Vec<Sample>, String> {
+    let index = |name: String| {
+        table
+            .columns
+            .iter()
+            .position(|c| *c == name)
+            .ok_or_else(|| format!("the probes file has no column `{name}`"))
+    };
+    let pressure: Vec<usize> = PRESSURE_COLUMNS
         .iter()
-        .filter(|p| near(p, 3.0 * spacing))
-        .copied()
-        .collect();
-    let body = in_body(&around, 2.0 * spacing, 3);
-    around
+        .map(|p| index(p.to_string()))
+        .collect::<Result<_, _>>()?;
+    let filtered: Vec<usize> = PRESSURE_COLUMNS
         .iter()
-        .zip(&body)
-        .filter(|(p, b)| **b && near(p, spacing))
-        .map(|(p, _)| p.z + 0.5 * spacing)
-        .fold(0.0, f64::max)
-}
-
-/// Runs `scene` (the SPHERIC Test 2 layout, `wcsph`) to `until` as `sparsph
-/// run` does (steps end on the frame times, where the density is
-/// refreshed), and samples the probes at the end of the first step at or
-/// past each multiple of `every` seconds (0: after every step). A sample
-/// reads a copy of the simulation, so the run is the one `sparsph run`
-/// makes: shortening the steps to land on the sampling times, or
-/// refreshing the lists and densities between steps, changes the rounding
-/// and, through the impact, the peaks (P1's filtered peak by the force on
-/// the face read 28.1 and 15.9 kPa in two runs of the shipped scene that
-/// differed only so).
-pub fn run(scene: &Scene, until: f64, every: f64) -> Vec<Sample> {
-    let mut sim = Simulation::new(scene);
-    let mut samples = vec![sample(&sim, scene)];
-    let mut frame = 1;
-    let mut next = every;
-    while sim.time() < until {
-        let (steps, limit) = frame_end(scene, frame);
-        sim.step_until(limit.min(until));
-        if sim.steps() >= steps || sim.time() >= limit {
-            sim.refresh_density();
-            frame += 1;
-        }
-        if sim.time() >= next || sim.time() >= until {
-            samples.push(sample(&sim, scene));
-            next = if every > 0.0 {
-                every * ((sim.time() / every).floor() + 1.0)
-            } else {
-                0.0
-            };
-        }
-    }
-    samples
-}
-
-/// The probes of `sim` now, read from a copy whose densities are refreshed.
-fn sample(sim: &Simulation, scene: &Scene) -> Sample {
-    let mut sim = sim.clone();
-    sim.refresh_density();
-    let kernel = WendlandKernel::new(scene.support_radius as f32);
-    let pressures = sim.pressures();
-    let forces = sim.sample_forces();
-    let positions = &sim.particles().position;
-    let radius = scene.support_radius;
-    Sample {
-        time: sim.time(),
-        pressure: PRESSURE_PROBES.map(|x| pressure_at(&sim, &pressures, &kernel, scene.gravity, x)),
-        face: PRESSURE_PROBES
-            .map(|x| face_pressure(&sim, &forces, scene.spacing, x, DVec3::X, radius)),
-        height: HEIGHT_PROBES.map(|(x, y)| water_height(positions, scene.spacing, x, y)),
-    }
+        .map(|p| index(format!("{p}{}", crate::probes::csv::FILTERED_SUFFIX)))
+        .collect::<Result<_, _>>()?;
+    let height: Vec<usize> = HEIGHT_COLUMNS
+        .iter()
+        .map(|h| index(h.to_string()))
+        .collect::<Result<_, _>>()?;
+    Ok(table
+        .rows
+        .iter()
+        .map(|r| Sample {
+            time: r[0],
+            pressure: std::array::from_fn(|k| r[pressure[k]]),
+            filtered: std::array::from_fn(|k| r[filtered[k]]),
+            height: std::array::from_fn(|k| r[height[k]]),
+        })
+        .collect())
 }
 
 /// One line of the experiment's traces: `(t, [P1..P8], [H1..H4])`.
@@ -171,10 +117,11 @@ pub struct Figures {
     /// Mean absolute error of H2 and H4 (m) over the compared times.
     pub height_mae: [f64; 2],
     /// Time (s) and value (Pa) of P1's first peak in the simulation, after
-    /// the 5 ms filter ([`Sample::pressure`]).
+    /// the comparison's centred 5 ms window ([`Sample::pressure`]).
     pub p1_peak: (f64, f64),
-    /// The same as the force on the face reads it ([`Sample::face`]).
-    pub p1_face_peak: (f64, f64),
+    /// The same in the run's own trailing moving average
+    /// ([`Sample::filtered`]), which lags the centred window by half of it.
+    pub p1_filtered_peak: (f64, f64),
     /// The same in the experiment.
     pub p1_peak_experiment: (f64, f64),
 }
@@ -208,7 +155,7 @@ pub fn compare(samples: &[Sample], experiment: &[Row]) -> Figures {
         errors.iter().sum::<f64>() / errors.len().max(1) as f64
     };
     let simulated: Vec<(f64, f64)> = samples.iter().map(|s| (s.time, s.pressure[0])).collect();
-    let face: Vec<(f64, f64)> = samples.iter().map(|s| (s.time, s.face[0])).collect();
+    let filtered: Vec<(f64, f64)> = samples.iter().map(|s| (s.time, s.filtered[0])).collect();
     let measured: Vec<(f64, f64)> = experiment
         .iter()
         .filter(|r| r.0 <= 1.0)
@@ -217,7 +164,7 @@ pub fn compare(samples: &[Sample], experiment: &[Row]) -> Figures {
     Figures {
         height_mae: [mae(1), mae(3)],
         p1_peak: first_peak(&smoothed(&simulated, 0.005)),
-        p1_face_peak: first_peak(&smoothed(&face, 0.005)),
+        p1_filtered_peak: first_peak(&filtered),
         p1_peak_experiment: first_peak(&smoothed(&measured, 0.005)),
     }
 }

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use super::files::{
     frame_file_name, hash_stats_file_name, moving_solids_file_name, parallel_frame_file_name,
-    remove_temporaries,
+    probes_file_name, remove_temporaries,
 };
 use super::{Output, RunSettings, output};
 use crate::error::{Error, Result};
@@ -21,6 +21,7 @@ use crate::io::series::Series;
 use crate::io::vtk::read_frame;
 use crate::io::wire::Wire;
 use crate::peers::{Peers, Ranks};
+use crate::probes::Log;
 use crate::scene::Scene;
 use crate::sim::Simulation;
 use crate::surface::folder::SurfaceSeries;
@@ -248,14 +249,15 @@ pub(crate) fn restored_hash_csv(out: &Path, name: &str, frame: u32) -> String {
     csv
 }
 
-/// The run's collections as they stood at frame `frame`: its `.pvd` (with
-/// the moving solids' files beside each frame), the static solids written
-/// again, its hash statistics and surfaces as the `options` ask; the
-/// temporaries of an interrupted write removed.
+/// The run's collections as they stood at frame `frame` (at time `time`):
+/// its `.pvd` (with the moving solids' files beside each frame), the static
+/// solids written again, its hash statistics and surfaces as the `options`
+/// ask, its probes file cut after `time` with the moving averages rebuilt
+/// from the rows kept; the temporaries of an interrupted write removed.
 pub(crate) fn restored_output(
     out: &Path,
     scene: &Scene,
-    frame: u32,
+    (frame, time): (u32, f64),
     options: OutputOptions,
 ) -> Result<Output> {
     let mut series = restored_series(out, scene, frame)?;
@@ -266,7 +268,16 @@ pub(crate) fn restored_output(
     }
     output::write_solids(scene, out, &mut series)?;
     remove_temporaries(out)?;
+    let probes = match scene.probes.is_empty() {
+        true => None,
+        false => Some(Log::resume(
+            &out.join(probes_file_name(&scene.name)),
+            &scene.probes,
+            time,
+        )?),
+    };
     Ok(Output {
+        probes,
         series,
         hash_csv: options
             .hash_stats

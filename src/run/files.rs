@@ -1,5 +1,6 @@
 //! Consumes a scene's name and an output folder and produces the names of
-//! every file a run writes there (frames, pieces, solids, statistics), and
+//! every file a run writes there (frames, pieces, solids, statistics,
+//! probes), and
 //! the folder made ready: files of an earlier run of the same name removed,
 //! foreign files refused, temporaries of an interrupted write cleared.
 
@@ -10,6 +11,12 @@ use crate::error::{Error, Result};
 /// The file name of the hash statistics of a scene called `name`.
 pub fn hash_stats_file_name(name: &str) -> String {
     format!("{name}_hash.csv")
+}
+
+/// The file name of the probes' and gauges' readings of a scene called
+/// `name` (`crate::probes::csv`).
+pub fn probes_file_name(name: &str) -> String {
+    format!("{name}_probes.csv")
 }
 
 /// The file name of frame `frame` of a scene called `name`.
@@ -61,6 +68,7 @@ fn written_by_sparsph(file: &str, name: &str) -> bool {
     rest == ".pvd"
         || rest == "_surface.pvd"
         || rest == "_hash.csv"
+        || rest == "_probes.csv"
         || rest == "_solids.vtu"
         || rest
             .strip_prefix("_solids_")
@@ -123,6 +131,14 @@ pub(crate) fn remove_temporaries(out: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_probes_file_counts_as_a_file_sparsph_writes() {
+        assert!(written_by_sparsph("run_probes.csv", "run"));
+        assert!(written_by_sparsph(".run_probes.csv.tmp", "run"));
+        assert!(!written_by_sparsph("run_probes2.csv", "run"));
+        assert!(!written_by_sparsph("other_probes.csv", "run"));
+    }
 
     #[test]
     fn surfaces_count_as_files_sparsph_writes() {

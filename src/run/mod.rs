@@ -1,7 +1,8 @@
 //! Consumes a validated scene and an output folder and produces a whole run:
 //! the simulation advanced frame by frame, each frame written as a `.vtu`
 //! (or a piece per rank and a `.pvtu`) and listed in the folder's `.pvd`,
-//! with hash statistics, surfaces and checkpoints to resume from. One frame
+//! with hash statistics, surfaces, the probes' readings
+//! (`NAME_probes.csv`) and checkpoints to resume from. One frame
 //! loop (`drive`) runs one process and the ranks of a distributed run
 //! alike: they differ only behind [`Peers`].
 
@@ -17,6 +18,7 @@ use crate::hash::stats::Stats;
 use crate::io::OutputOptions;
 use crate::io::series::Series;
 use crate::peers::{Alone, Peers, Ranks};
+use crate::probes::{self, Log};
 use crate::scene::{Cadence, Scene};
 use crate::sim::Simulation;
 use crate::sim::memory::MemoryEstimate;
@@ -25,7 +27,7 @@ pub(crate) use checkpoints::{agree, agree_on, extend, newest_checkpoint};
 pub(crate) use files::prepare_folder;
 pub use files::{
     frame_file_name, hash_stats_file_name, moving_solids_file_name, parallel_frame_file_name,
-    piece_file_name, solids_file_name,
+    piece_file_name, probes_file_name, solids_file_name,
 };
 
 /// What a finished run did (over every rank of a distributed run).
@@ -149,12 +151,19 @@ pub(crate) fn start(
                 error,
             })
             .and_then(|()| prepare_folder(out, &scene.name, settings.force))
-            .and_then(|()| output::write_solids(scene, out, &mut series)),
-        false => Ok(()),
+            .and_then(|()| output::write_solids(scene, out, &mut series))
+            .and_then(|()| match scene.probes.is_empty() {
+                true => Ok(None),
+                false => {
+                    Log::create(&out.join(probes_file_name(&scene.name)), &scene.probes).map(Some)
+                }
+            }),
+        false => Ok(None),
     };
-    agree(peers, prepared)?;
+    let probes = agree_on(peers, prepared)?;
     let options = settings.options;
     Ok(Output {
+        probes,
         series,
         hash_csv: (options.hash_stats && root)
             .then(|| format!("frame,time,{}\n", Stats::CSV_HEADER)),
@@ -255,8 +264,9 @@ impl Resumed {
         let (scene, frame) = (&self.scene, self.frame);
         let options = self.settings.options;
         let restored = match peers.rank() {
-            0 => checkpoints::restored_output(out, scene, frame, options),
+            0 => checkpoints::restored_output(out, scene, (frame, self.state.clock.time), options),
             _ => Ok(Output {
+                probes: None,
                 series: Series::new(out, &format!("{}.pvd", scene.name)),
                 hash_csv: None,
                 surfaces: None,
@@ -271,6 +281,8 @@ impl Resumed {
 
 /// What a run appends to as it goes (rank 0 alone writes them).
 pub(crate) struct Output {
+    /// The probes file, when the scene has probes.
+    probes: Option<Log>,
     series: Series,
     hash_csv: Option<String>,
     /// The surfaces' collection, when they are reconstructed.
@@ -289,7 +301,11 @@ pub(crate) struct Run<'a> {
 /// The frame loop: writes frames `first..scene.frames` of `sim` (which is
 /// at frame `first`, or at frame `first - 1` when resuming, or holds this
 /// rank's part after planning), each with its statistics, surface and
-/// checkpoint as the settings ask, calling `on_frame` after each.
+/// checkpoint as the settings ask, calling `on_frame` after each. The
+/// scene's probes are read at frame 0 (after its densities are summed)
+/// and after each step they fall due ([`crate::probes::Probes::due`]),
+/// and their rows flushed at every frame before anything else is checked
+/// or written, so a run that fails keeps them.
 pub(crate) fn drive(
     run: &Run<'_>,
     mut sim: Simulation,
@@ -305,11 +321,22 @@ pub(crate) fn drive(
     let mut particle_steps = 0u64;
     for frame in first..scene.frames {
         let t = Instant::now();
+        let log = &mut output.probes;
         if frame > 0 {
-            particle_steps += advance_to_frame_with(&mut sim, scene, frame, peers);
+            particle_steps +=
+                advance_to_frame_observed(&mut sim, scene, frame, peers, |sim, peers, before| {
+                    if !scene.probes.is_empty() && scene.probes.due(before, sim.time()) {
+                        record(sim, scene, peers, log);
+                    }
+                });
         }
         sim.refresh_density_with(peers);
+        if frame == 0 && !scene.probes.is_empty() {
+            record(&sim, scene, peers, log);
+        }
+        let flushed = log.as_mut().map_or(Ok(()), Log::flush);
         stepping += t.elapsed();
+        agree(peers, flushed)?;
         if frame == first {
             // The searches of planning and of the first frame are not the run's.
             searches = sim.searches();
@@ -380,6 +407,14 @@ fn write_outputs(
     Ok(surfacing)
 }
 
+/// Reads the scene's probes in `sim` on every process and appends the row
+/// to `log` (rank 0's).
+fn record(sim: &Simulation, scene: &Scene, peers: &mut impl Peers, log: &mut Option<Log>) {
+    if let (Some(reading), Some(log)) = (probes::read(sim, scene, peers), log.as_mut()) {
+        log.record(&reading);
+    }
+}
+
 /// The particles this process owns (copies not counted).
 fn own_count(sim: &Simulation, peers: &impl Peers) -> u64 {
     let p = sim.particles();
@@ -402,11 +437,27 @@ pub fn advance_to_frame_with(
     frame: u32,
     peers: &mut impl Peers,
 ) -> u64 {
+    advance_to_frame_observed(sim, scene, frame, peers, |_, _, _| {})
+}
+
+/// [`advance_to_frame_with`], calling `observe(sim, peers, before)` after
+/// each step (`before` the time it started at), before the check for a
+/// blow-up. `observe` may read the state and talk to the peers but must
+/// not change the simulation.
+pub fn advance_to_frame_observed<P: Peers>(
+    sim: &mut Simulation,
+    scene: &Scene,
+    frame: u32,
+    peers: &mut P,
+    mut observe: impl FnMut(&Simulation, &mut P, f64),
+) -> u64 {
     let mut particle_steps = 0;
     let (steps, limit) = frame_end(scene, frame);
     while sim.steps() < steps && sim.time() < limit {
         particle_steps += sim.particles().len() as u64;
+        let before = sim.time();
         sim.step_with(limit, peers);
+        observe(sim, peers, before);
         if peers.any(!sim.max_speed().is_finite()) {
             break;
         }

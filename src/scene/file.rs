@@ -42,6 +42,7 @@ pub struct SceneFile {
     pub frames: Option<S<i64>>,
     pub steps_per_frame: Option<S<i64>>,
     pub frame_interval: Option<S<f64>>,
+    pub probe_interval: Option<S<f64>>,
     pub domain: Option<S<DomainFile>>,
     pub hash: Option<S<HashFile>>,
     pub output: Option<S<OutputFile>>,
@@ -53,6 +54,27 @@ pub struct SceneFile {
     pub emitter: Vec<S<EmitterFile>>,
     #[serde(default)]
     pub sink: Vec<S<SinkFile>>,
+    #[serde(default)]
+    pub probe: Vec<S<ProbeFile>>,
+    #[serde(default)]
+    pub gauge: Vec<S<GaugeFile>>,
+}
+
+/// One `[[probe]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeFile {
+    pub name: Option<S<String>>,
+    pub position: Option<S<[f64; 3]>>,
+    pub filter: Option<S<f64>>,
+}
+
+/// One `[[gauge]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaugeFile {
+    pub name: Option<S<String>>,
+    pub position: Option<S<[f64; 3]>>,
 }
 
 /// One `[[sink]]`.

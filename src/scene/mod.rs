@@ -12,6 +12,7 @@ mod fill;
 mod model;
 mod output;
 mod overrides;
+mod probes;
 mod solids;
 mod sources;
 mod tension;
@@ -34,6 +35,7 @@ use file::{S, SceneFile, ShapeName};
 pub use fill::{InitialState, MAX_PARTICLES, particle_estimate};
 pub use model::{CourseParams, Model, WcsphParams};
 pub use output::{Compression, Encoding, Output, PointArray};
+pub use probes::{FILTERED_SUFFIX, Gauge, Probe, Probes};
 pub use tension::{Tension, TensionModel};
 use validate::Validator;
 
@@ -160,6 +162,11 @@ pub struct Scene {
     /// What frames hold and how they are compressed.
     #[serde(default)]
     pub output: Output,
+    /// The pressure probes and height gauges the run records in
+    /// `NAME_probes.csv` (none: no such file). Left out of a checkpoint's
+    /// scene when empty, so a scene without probes checkpoints as before.
+    #[serde(default, skip_serializing_if = "Probes::is_empty")]
+    pub probes: Probes,
 }
 
 /// The neighbour-list skin of a scene that gives none (see [`Scene::skin`]):

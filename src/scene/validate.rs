@@ -166,6 +166,12 @@ impl Validator<'_> {
             (spacing, h),
         )?;
         let (bodies, spans) = self.bodies(std::mem::take(&mut f.body), &domain)?;
+        let probes = self.probes(
+            (std::mem::take(&mut f.probe), std::mem::take(&mut f.gauge)),
+            f.probe_interval.take(),
+            &domain,
+            motion.gravity,
+        )?;
         let gravity = motion.gravity;
         let model = keys.into_model(
             || default_sound_speed(gravity, &domain, &bodies, &emitters),
@@ -197,6 +203,7 @@ impl Validator<'_> {
             emitters,
             sinks,
             output,
+            probes,
         };
         fill::check(&scene).map_err(|e| self.error(spans[e.body].clone(), e.message))?;
         Ok(scene)

@@ -91,8 +91,7 @@ fn fluid_at_rest_presses_on_a_submerged_box_with_the_weight_above_it() {
             sim.step_until(t);
         }
         sim.refresh_density();
-        let pressures = sim.pressures();
-        let at = |x: DVec3| pressure_at(&sim, &pressures, &kernel, s.gravity, x);
+        let at = |x: DVec3| pressure_at(&sim, &kernel, s.gravity, x);
         top += probes.iter().map(|&x| at(x)).sum::<f64>() / probes.len() as f64;
         beside += probes.iter().map(|&x| at(x - DVec3::X * 0.1)).sum::<f64>() / probes.len() as f64;
         let forces = sim.sample_forces();
@@ -510,9 +509,20 @@ fn a_run_with_a_moving_solid_writes_it_each_frame_and_resumes_to_identical_frame
 #[test]
 fn the_coarse_spheric_dam_break_reaches_the_box_when_the_experiment_did() {
     use sparsph::measure::spheric;
+    use sparsph::probes::ProbeTable;
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/spheric_test2.toml");
-    let scene = Scene::from_file(std::path::Path::new(path), &["spacing=0.05".into()]).unwrap();
-    let samples = spheric::run(&scene, 0.6, 0.002);
+    // 0.6 s, the scene's probes read every 2 ms.
+    let overrides = ["spacing=0.05", "frames=13", "probe_interval=0.002"].map(String::from);
+    let scene = Scene::from_file(std::path::Path::new(path), &overrides).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let settings = RunSettings {
+        checkpoint_every: 0,
+        ..RunSettings::default()
+    };
+    run(&scene, dir.path(), &settings, |_, _| {}).unwrap();
+    let table =
+        ProbeTable::read(&dir.path().join(sparsph::run::probes_file_name(&scene.name))).unwrap();
+    let samples = spheric::samples(&table).unwrap();
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/data/spheric_test2.csv"
@@ -527,19 +537,15 @@ fn the_coarse_spheric_dam_break_reaches_the_box_when_the_experiment_did() {
         .expect("the water never reached the box");
     let measured = experiment.iter().find(|r| r.1[0] > 500.0).unwrap().0;
     println!("P1 wet at {arrival:.3} s, in the experiment at {measured:.3} s");
-    // The face reads no force while it is dry, and the force when the
-    // front strikes it.
+    // The sensor reads 0 while it is dry, and its moving average after.
     let dry = samples.iter().filter(|s| s.time < arrival - 0.05);
-    assert!(dry.clone().count() > 100 && dry.clone().all(|s| s.face[0] == 0.0));
-    let struck = samples.iter().find(|s| s.face[0] > 500.0).map(|s| s.time);
-    assert!(
-        struck.is_some_and(|t| (t - arrival).abs() < 0.01),
-        "{struck:?}"
-    );
+    assert!(dry.clone().count() > 100 && dry.clone().all(|s| s.pressure[0] == 0.0));
+    assert!(samples.iter().any(|s| s.filtered[0] > 500.0));
     // At this coarse spacing the arrival moves by 10 ms with the order of
     // the sums (0.414, 0.420 and 0.424 s with the particles of a cell in
-    // the earlier stable order, reversed id order and id order, while the
-    // samples shortened the steps; 0.420 s in id order since they do not).
+    // the earlier stable order, reversed id order and id order, read from a
+    // copy with refreshed densities; 0.426 s as the scene's probe reads it,
+    // with the densities of the step's start and the dry rule).
     assert!(
         (arrival - measured).abs() < 0.04,
         "{arrival} against {measured}"

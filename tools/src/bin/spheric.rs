@@ -1,11 +1,11 @@
 //! Consumes `scenes/spheric_test2.toml` and the experiment's traces in
 //! `tests/data/spheric_test2.csv` and produces the SPHERIC Test 2
-//! comparison: the probes sampled after every step (`spheric.csv`), the
-//! figures on the terminal (H2 and H4 mean absolute errors, P1's first
-//! peak read both ways), and `spheric_test2.svg`, H2, H4 and P1 against
-//! the experiment.
+//! comparison: the scene run as `sparsph run` runs it into `--out` (its
+//! frames, and its `[[probe]]` P1-P8 and `[[gauge]]` H1-H4 read into
+//! `spheric_test2_probes.csv` by the library), the figures on the terminal
+//! (H2 and H4 mean absolute errors, P1's first peak) read back from that
+//! file, and `spheric_test2.svg`, H2, H4 and P1 against the experiment.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -14,6 +14,8 @@ use clap::Parser;
 use plotters::prelude::*;
 use sparsph::Scene;
 use sparsph::measure::spheric::{self, Row, Sample};
+use sparsph::probes::ProbeTable;
+use sparsph::run::{RunSettings, probes_file_name};
 
 /// Run SPHERIC Test 2 and compare it with the MARIN experiment.
 #[derive(Parser)]
@@ -22,81 +24,64 @@ use sparsph::measure::spheric::{self, Row, Sample};
     after_help = "Example:\n  cargo run --release -p sparsph-tools --bin spheric -- --out out/spheric"
 )]
 struct Args {
-    /// Folder for the CSV and the plot.
+    /// The run's folder: its frames, its probes file and the plot.
     #[arg(long, default_value = "out/spheric")]
     out: PathBuf,
-    /// The scene.
+    /// The scene (its probes and gauges must include P1-P8 and H1-H4).
     #[arg(long, default_value = "scenes/spheric_test2.toml")]
     scene: PathBuf,
     /// The experiment's traces.
     #[arg(long, default_value = "tests/data/spheric_test2.csv")]
     data: PathBuf,
-    /// Simulated time (s).
-    #[arg(long, default_value_t = 6.0)]
-    until: f64,
-    /// Sampling interval of the probes (s); 0 samples after every step.
-    /// A sample is taken at the end of the first step at or past each
-    /// multiple of it and never shortens a step, so the run is the one
-    /// `sparsph run` makes. The pressure at a sensor changes within a
-    /// millisecond as the front's first particles strike it, so the 5 ms
-    /// filter needs samples far finer than that.
-    #[arg(long, default_value_t = 0.0)]
-    every: f64,
-    /// Scene overrides, as `sparsph run --set` (e.g. `spacing=0.04`).
+    /// Compare an existing run in `--out` (its probes file) instead of
+    /// running the scene.
+    #[arg(long)]
+    no_run: bool,
+    /// Scene overrides, as `sparsph run --set` (e.g. `spacing=0.04`,
+    /// `frames=13` for 0.6 s, `probe_interval=0.002`).
     #[arg(long = "set")]
     overrides: Vec<String>,
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    anyhow::ensure!(
-        args.every >= 0.0 && args.every.is_finite(),
-        "--every must be a finite interval >= 0 s, got {}",
-        args.every
-    );
     let scene = Scene::from_file(&args.scene, &args.overrides)?;
     let text = std::fs::read_to_string(&args.data)
         .with_context(|| format!("reading {}", args.data.display()))?;
     let experiment = spheric::parse_experiment(&text)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.data.display()))?;
-    std::fs::create_dir_all(&args.out)?;
     let started = Instant::now();
-    let samples = spheric::run(&scene, args.until, args.every);
+    if !args.no_run {
+        let settings = RunSettings {
+            force: true,
+            ..RunSettings::default()
+        };
+        sparsph::run::run(&scene, &args.out, &settings, |_, _| {})?;
+    }
     let wall = started.elapsed().as_secs_f64();
+    let table = ProbeTable::read(&args.out.join(probes_file_name(&scene.name)))?;
+    let samples = spheric::samples(&table).map_err(|e| anyhow::anyhow!("{e}"))?;
     let figures = spheric::compare(&samples, &experiment);
-    write_csv(&args.out.join("spheric.csv"), &samples)?;
     plot(&args.out.join("spheric_test2.svg"), &samples, &experiment)?;
+    let until = samples.last().map_or(0.0, |s| s.time);
     println!(
-        "spheric_test2: {} particles at spacing {} m, {:.1} s simulated in {wall:.0} s wall",
+        "spheric_test2: {} particles at spacing {} m, {until:.3} s simulated in {wall:.0} s wall",
         scene.initial_state().positions.len(),
         scene.spacing,
-        args.until
     );
     println!(
-        "H2 MAE {:.4} m, H4 MAE {:.4} m; P1 first peak {:.0} Pa at {:.3} s at the sensor, \
-         {:.0} Pa at {:.3} s by the force on the face (experiment {:.0} Pa at {:.3} s)",
+        "H2 MAE {:.4} m, H4 MAE {:.4} m; P1 first peak {:.0} Pa at {:.3} s (centred 5 ms window), \
+         {:.0} Pa at {:.3} s in the run's trailing filter (experiment {:.0} Pa at {:.3} s)",
         figures.height_mae[0],
         figures.height_mae[1],
         figures.p1_peak.1,
         figures.p1_peak.0,
-        figures.p1_face_peak.1,
-        figures.p1_face_peak.0,
+        figures.p1_filtered_peak.1,
+        figures.p1_filtered_peak.0,
         figures.p1_peak_experiment.1,
         figures.p1_peak_experiment.0
     );
     Ok(())
-}
-
-fn write_csv(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
-    let mut csv = String::from("t,P1,P2,P3,P4,F1,F2,F3,F4,H1,H2,H3,H4\n");
-    for s in samples {
-        write!(csv, "{:.6}", s.time)?;
-        for v in s.pressure.iter().chain(&s.face).chain(&s.height) {
-            write!(csv, ",{v:.5}")?;
-        }
-        csv.push('\n');
-    }
-    std::fs::write(path, csv).with_context(|| format!("writing {}", path.display()))
 }
 
 type Experiment = [Row];
@@ -137,14 +122,15 @@ fn plot(path: &Path, samples: &[Sample], experiment: &Experiment) -> anyhow::Res
             ys: (-2.0, 30.0),
             simulated: &[
                 ("sparsph, at the sensor", |s| s.pressure[0] / 1e3),
-                ("sparsph, force on the face", |s| s.face[0] / 1e3),
+                ("sparsph, 5 ms trailing filter", |s| s.filtered[0] / 1e3),
             ],
             measured: |r| r.1[0] / 1e3,
         },
     ];
     let until = samples.last().map_or(0.0, |s| s.time);
-    // One sample a millisecond, as the experiment's traces: the steps'
-    // samples would make the picture five times the size.
+    // At most one sample a millisecond, as the experiment's traces: a
+    // scene read after every step would make the picture five times the
+    // size.
     let mut shown: Vec<&Sample> = Vec::new();
     for s in samples {
         if shown.last().is_none_or(|last| s.time >= last.time + 0.001) {
