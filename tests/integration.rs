@@ -4,6 +4,7 @@
 mod integration {
     mod bench;
     mod cli;
+    mod continuity;
     mod distributed;
     mod fuzz;
     mod hash_stats;

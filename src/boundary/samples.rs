@@ -574,7 +574,8 @@ impl Boundary for Samples {
                     if r2 == 0.0 || r2 >= radius_squared {
                         continue;
                     }
-                    let relative = velocity[i] - self.velocity.get(b).copied().unwrap_or(Vec3::ZERO);
+                    let relative =
+                        velocity[i] - self.velocity.get(b).copied().unwrap_or(Vec3::ZERO);
                     sum += self.volume[b] * kernel.gradient_factor(r2.sqrt()) * relative.dot(d);
                 }
                 Some(rho0 * sum)

@@ -48,8 +48,9 @@ pub struct Reading {
 }
 
 /// Reads `scene`'s probes and gauges in `sim` as it stands (after a step:
-/// the positions that step reached, the densities its stage 4 summed, one
-/// step before them; after a frame's refresh, the densities of those
+/// the positions that step reached and the densities its stage 4 summed,
+/// one step before them, or, with `wcsph`'s continuity density, those it
+/// integrated to; after a frame's refresh, the densities of those
 /// positions). Every process of `peers` calls it at the same time; rank 0
 /// gets the reading, the others `None`.
 pub fn read(sim: &Simulation, scene: &Scene, peers: &mut impl Peers) -> Option<Reading> {

@@ -185,7 +185,10 @@ impl Validator<'_> {
         let form = f.density.take();
         let diffusion = f.density_diffusion.take();
         if name == ModelName::Course
-            && let Some(span) = form.as_ref().map(|k| k.span()).or(diffusion.as_ref().map(|d| d.span()))
+            && let Some(span) = form
+                .as_ref()
+                .map(|k| k.span())
+                .or(diffusion.as_ref().map(|d| d.span()))
         {
             return Err(self.error(
                 span,
@@ -194,7 +197,7 @@ impl Validator<'_> {
                     .into(),
             ));
         }
-        let form = form.map_or(DensityName::Continuity, |f| f.into_inner());
+        let form = form.map_or(DensityName::Summation, |f| f.into_inner());
         match form {
             DensityName::Summation => match diffusion {
                 Some(d) => Err(self.error(
@@ -206,8 +209,13 @@ impl Validator<'_> {
                 None => Ok(DensityForm::Summation),
             },
             DensityName::Continuity => {
-                let delta =
-                    self.in_closed("density_diffusion", diffusion, DEFAULT_DENSITY_DIFFUSION, 0.0, 1.0)?;
+                let delta = self.in_closed(
+                    "density_diffusion",
+                    diffusion,
+                    DEFAULT_DENSITY_DIFFUSION,
+                    0.0,
+                    1.0,
+                )?;
                 Ok(DensityForm::Continuity { delta })
             }
         }

@@ -672,3 +672,31 @@ fn bad_surface_tension_and_adhesion_are_refused_naming_key_and_rule() {
     let unknown = good_wcsph("surface_tension = 0.0728\ntension_model = \"csf\"", "");
     assert_scene_refused(&unknown, &["stress", "pairwise"], Some("tension_model"));
 }
+
+#[test]
+fn a_density_form_with_the_course_model_is_refused_naming_density() {
+    let scene = good_with("dt = 1e-4", "dt = 1e-4\ndensity = \"continuity\"");
+    assert_scene_refused(&scene, &["`density`", "course"], Some("\"continuity\""));
+}
+
+#[test]
+fn density_diffusion_with_the_summation_density_is_refused_naming_both_keys() {
+    let scene = good_with(
+        "dt = 1e-4",
+        "dt = 1e-4\nmodel = \"wcsph\"\ndensity = \"summation\"\ndensity_diffusion = 0.1",
+    );
+    assert_scene_refused(
+        &scene,
+        &["`density_diffusion`", "`density = \"continuity\"`"],
+        Some("density_diffusion"),
+    );
+}
+
+#[test]
+fn density_diffusion_above_one_is_refused_naming_its_range() {
+    let scene = good_with(
+        "dt = 1e-4",
+        "dt = 1e-4\nmodel = \"wcsph\"\ndensity = \"continuity\"\ndensity_diffusion = 2.0",
+    );
+    assert_scene_refused(&scene, &["`density_diffusion`", "[0, 1]", "2"], Some("2.0"));
+}

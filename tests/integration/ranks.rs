@@ -141,6 +141,20 @@ fn solids_on_2_ranks_are_bit_identical_to_one_process() {
     check_equal_to_one_process(&scene, &[2], Curve::Hilbert);
 }
 
+#[test]
+fn the_continuity_density_with_solids_on_2_ranks_is_bit_identical_to_one_process() {
+    let scene = shipped(
+        "spheric_test2",
+        &[
+            "frames=3",
+            "frame_interval=0.02",
+            "spacing=0.0614",
+            "density=\"continuity\"",
+        ],
+    );
+    check_equal_to_one_process(&scene, &[2], Curve::Hilbert);
+}
+
 /// Runs `run(comm)` on each of `ranks` in-process ranks.
 fn on_threads<T: Send + 'static>(
     ranks: usize,

@@ -52,9 +52,22 @@ fn penetration(sim: &Simulation, solid: &Shape) -> f64 {
         .fold(0.0, f64::max)
 }
 
-#[test]
-fn fluid_at_rest_presses_on_a_submerged_box_with_the_weight_above_it() {
-    let s = scene(SUBMERGED_BOX);
+/// What the fluid at rest over [`SUBMERGED_BOX`] reads, over `rho0 g d`,
+/// averaged over 1-2 s: the fluid's pressure over the box's top and at the
+/// same height beside it, the force on the samples of the middle of the
+/// top over their area, and the share of the weight above the box that it
+/// holds; and the sideways over the downward force on it.
+struct BoxReadings {
+    top: f64,
+    beside: f64,
+    middle: f64,
+    held: f64,
+    sideways: f64,
+}
+
+fn submerged_box_readings(density: &str) -> BoxReadings {
+    let text = format!("density = \"{density}\"\n{SUBMERGED_BOX}");
+    let s = scene(&text);
     let mut sim = Simulation::new(&s);
     let kernel = WendlandKernel::new(s.support_radius as f32);
     let probes: Vec<DVec3> = (0..7)
@@ -86,32 +99,65 @@ fn fluid_at_rest_presses_on_a_submerged_box_with_the_weight_above_it() {
     let (top, beside) = (top / n / weight, beside / n / weight);
     let (held, middle) = (-total.y / n / (0.1 * 0.05) / weight, middle / n / weight);
     println!(
-        "box top {top:.4} rho0 g d, the same height beside the box {beside:.4}; by the force \
-         on the samples: the middle of the top {middle:.4}, the whole box {held:.4} of the \
-         weight above it"
+        "{density}: box top {top:.4} rho0 g d, the same height beside the box {beside:.4}; by \
+         the force on the samples: the middle of the top {middle:.4}, the whole box {held:.4} \
+         of the weight above it"
     );
-    // The reading over the box depends on the packing the fluid settles
-    // into there, which the order of the sums decides: with the particles of
-    // a cell in id order (since the distributed runs) top 1.068, beside
-    // 0.981; in reversed id order 1.014 and 0.992; in the earlier stable
-    // order 1.004 and 0.983. The bounds take that spread; the variants
-    // docs/decisions.md lists as wrong (0.85, 1.40) stay far outside them.
+    BoxReadings {
+        top,
+        beside,
+        middle,
+        held,
+        sideways: (total.x / total.y).abs(),
+    }
+}
+
+#[test]
+fn fluid_at_rest_presses_on_a_submerged_box_with_the_weight_above_it() {
+    let BoxReadings {
+        top,
+        beside,
+        middle,
+        held,
+        sideways,
+    } = submerged_box_readings("summation");
+    // The summed density of the first fluid layer over one layer of samples
+    // settles denser than hydrostatics says, by an amount the order of the
+    // sums decides: with the extrapolated boundary pressure top 1.065,
+    // beside 0.989 (before it, with the particles of a cell in id order,
+    // 1.068 and 0.981; in reversed id order 1.014 and 0.992). The bounds
+    // take that spread; the variants docs/decisions.md lists as wrong
+    // (0.85, 1.40) stay far outside them.
     assert!((top - 1.0).abs() < 0.08, "box top: {top}");
     assert!(
         (top - beside).abs() < 0.10,
         "{top} against {beside} beside the box"
     );
-    // The force on the samples of the middle of the top measured 1.057:
-    // the first fluid layer on the box, which they push, is denser than
-    // hydrostatics says (1 cm higher the pressure is 0.98 rho0 g d). The
-    // whole box holds 0.925 of the weight above it: the fluid over its
-    // edges leans on the side samples and the floor beside it.
+    // The force on the samples of the middle of the top measured 1.073 and
+    // the whole box held 0.954 of the weight above it (1.057 and 0.925
+    // before the extrapolated pressure): the fluid over its edges leans on
+    // the side samples and the floor beside it.
     assert!((middle - 1.0).abs() < 0.08, "middle of the top: {middle}");
     assert!(
         (held - 1.0).abs() < 0.10,
         "the box holds {held} of the weight"
     );
-    assert!(total.x.abs() < 0.01 * total.y.abs(), "sideways {total:?}");
+    assert!(sideways < 0.01, "sideways {sideways}");
+}
+
+#[test]
+fn with_the_continuity_density_a_submerged_box_reads_the_weight_above_it_within_3_percent() {
+    let r = submerged_box_readings("continuity");
+    // Measured: top 1.021, beside 0.998: the integrated density is not
+    // pinned by the sum over the boundary's samples.
+    assert!((r.top - 1.0).abs() < 0.03, "box top: {}", r.top);
+    assert!((r.beside - 1.0).abs() < 0.02, "beside: {}", r.beside);
+    assert!(
+        (r.middle - 1.0).abs() < 0.08,
+        "middle of the top: {}",
+        r.middle
+    );
+    assert!(r.sideways < 0.01, "sideways {}", r.sideways);
 }
 
 #[test]

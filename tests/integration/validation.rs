@@ -82,9 +82,11 @@ fn martin_moyce_collapse(kernel: &str) -> Collapse {
 
 /// Martin & Moyce with Wendland C2 (the default kernel).
 ///
-/// Measured: front mean / max relative error 0.086 / 0.160 unshifted, 0.026
-/// / 0.050 with the simulation delayed by 0.175 in `T` for the time the
-/// experiment's gate took to lift; residual height 0.012 / 0.032. Unshifted,
+/// Measured: front mean / max relative error 0.086 / 0.156 unshifted, 0.020
+/// / 0.051 with the simulation delayed by 0.175 in `T` for the time the
+/// experiment's gate took to lift; residual height 0.012 / 0.035 (0.087 /
+/// 0.160, 0.025 / 0.050 and 0.013 / 0.036 before the boundary pressure
+/// carried the hydrostatic head, `tools`' `pressure`). Unshifted,
 /// the simulated front leads the experiment's (whose gate still held the
 /// fluid back) and the largest error is early, at `T = 1.19`, `Z = 1.44`;
 /// shifted, the error stays within 5 % throughout. The front is the
@@ -100,8 +102,9 @@ fn martin_moyce_collapse_with_wcsph_matches_the_experiment() {
 
 /// Martin & Moyce with the cubic B-spline (`kernel = "cubic"`).
 ///
-/// Measured: front mean / max relative error 0.080 / 0.150 unshifted,
-/// 0.023 / 0.046 shifted by 0.175; residual height 0.010 / 0.025, each a
+/// Measured before the boundary pressure carried the hydrostatic head:
+/// front mean / max relative error 0.080 / 0.150 unshifted, 0.023 / 0.046
+/// shifted by 0.175; residual height 0.010 / 0.025, each a
 /// little under Wendland's: the bounds are Wendland's test's.
 #[test]
 fn martin_moyce_collapse_with_the_cubic_kernel_matches_the_experiment() {

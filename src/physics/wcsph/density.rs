@@ -67,10 +67,10 @@ pub struct Continuity<'a, K: Kernel> {
 impl<K: Kernel> Continuity<'_, K> {
     /// `rho^H_j - rho^H_i` (kg/m^3) for `d = x_i - x_j`: how much denser the
     /// Tait equation of state makes a fluid at rest under gravity at `x_j`
-    /// than at `x_i` (Fourtakas et al. 2019, eq. 17): `rho0 ((1 + y)^(1/7)
-    /// - 1)` with `y = 7 rho0 g . (x_j - x_i) / (rho0 c0^2)`, here to second
-    /// order in `y / 7 = -g . d / c0^2`, below 10^-3 on every shipped scene
-    /// (so the neglected third order is under 10^-9 rho0).
+    /// than at `x_i` (Fourtakas et al. 2019, eq. 17),
+    /// `rho0 ((1 + 7 y)^(1/7) - 1)` with `y = g . (x_j - x_i) / c0^2`, here
+    /// `rho0 (y - 3 y^2)`, its expansion to second order: `y` is below 10^-3
+    /// on every shipped scene, so the third order's `13 y^3` is below 10^-8.
     #[inline(always)]
     fn hydrostatic_difference(&self, d: Vec3) -> f32 {
         let y = -self.gravity.dot(d) * self.inverse_c0_squared;

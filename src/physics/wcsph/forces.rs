@@ -204,3 +204,51 @@ fn capillary<K: Kernel>(
     }
     a + tension.walls(xi)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::WendlandKernel;
+
+    fn force() -> WcsphForce<WendlandKernel> {
+        WcsphForce {
+            kernel: WendlandKernel::new(0.02),
+            mass: 1e-3,
+            rest_density: 1000.0,
+            sound_speed: 20.0,
+            alpha: 0.05,
+            pressure_scale: 1.05,
+            gravity: Vec3::new(0.0, -9.8, 0.0),
+        }
+    }
+
+    #[test]
+    fn a_boundary_point_below_the_fluid_carries_its_pressure_plus_the_head() {
+        let f = force();
+        let rho = 1001.0;
+        let term = f.pressure_term(rho);
+        // A point 1 cm below the particle: p_b = p + rho g 0.01.
+        let head = f.gravity.dot(Vec3::new(0.0, -0.01, 0.0));
+        let p_b = f.pressure(rho) + rho * 9.8 * 0.01;
+        let expected = f.pressure_scale * p_b / (rho * rho);
+        let got = f.extrapolated_term(term, rho, head);
+        assert!(
+            (got - expected).abs() < 1e-6 * expected,
+            "{got} vs {expected}"
+        );
+    }
+
+    #[test]
+    fn a_boundary_point_above_a_free_surface_particle_carries_no_tension() {
+        let f = force();
+        // At rest density the pressure is 0; a point above gets none either.
+        let head = f.gravity.dot(Vec3::new(0.0, 0.01, 0.0));
+        assert_eq!(
+            f.extrapolated_term(f.pressure_term(1000.0), 1000.0, head),
+            0.0
+        );
+        // Sideways the head is 0 and the point mirrors the pressure.
+        let term = f.pressure_term(1002.0);
+        assert_eq!(f.extrapolated_term(term, 1002.0, 0.0), term);
+    }
+}

@@ -111,7 +111,14 @@ impl<K: Kernel> Wcsph<K> {
         }
         let f = &self.force;
         let mut summed = vec![0.0; out.len()];
-        density::summation(neighbors, positions, f.mass, &f.kernel, boundaries, &mut summed);
+        density::summation(
+            neighbors,
+            positions,
+            f.mass,
+            &f.kernel,
+            boundaries,
+            &mut summed,
+        );
         boundaries.add_density(&f.kernel, positions, &mut summed);
         for (rho, new) in out.iter_mut().zip(summed) {
             if *rho == 0.0 {
@@ -144,7 +151,13 @@ impl<K: Kernel> Wcsph<K> {
         };
         let state = (input.position, input.velocity, input.density);
         self.density_rate.resize(input.density.len(), 0.0);
-        density::rate(neighbors, state, &continuity, boundaries, &mut self.density_rate);
+        density::rate(
+            neighbors,
+            state,
+            &continuity,
+            boundaries,
+            &mut self.density_rate,
+        );
         let fluid = (input.position, input.velocity);
         boundaries.add_density_rate(&f.kernel, fluid, &mut self.density_rate);
         peers.share_density(&mut self.density_rate);

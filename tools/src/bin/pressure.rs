@@ -38,7 +38,11 @@ struct Args {
     #[arg(long = "set")]
     overrides: Vec<String>,
     /// Checks to run, of `hydrostatic`, `box`, `funnel`, `martin-moyce`.
-    #[arg(long, value_delimiter = ',', default_value = "hydrostatic,box,funnel,martin-moyce")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "hydrostatic,box,funnel,martin-moyce"
+    )]
     checks: Vec<String>,
 }
 
@@ -89,9 +93,14 @@ fn hydrostatic(scene: &Scene, until: f64) -> anyhow::Result<String> {
         advance(&mut sim, t)?;
         let pressures = sim.pressures();
         // The depth: the top of the highest particle's lattice cube.
-        let top = sim.particles().position.iter().map(|x| x.y).fold(f64::MIN, f64::max);
+        let top = sim
+            .particles()
+            .position
+            .iter()
+            .map(|x| x.y)
+            .fold(f64::MIN, f64::max);
         let head = scene.rest_density * g * (top + 0.5 * scene.spacing - lo.y);
-        let reading = pressure_at(&sim, &pressures, &kernel, scene.gravity, floor);
+        let reading = pressure_at(&sim, &kernel, scene.gravity, floor);
         by_head.push(reading / head);
         let reading = reading / weight;
         if t <= 2.5 {
@@ -138,8 +147,7 @@ fn submerged_box(scene: &Scene) -> anyhow::Result<String> {
     let (mut top, mut beside) = (Vec::new(), Vec::new());
     for k in 21..=40 {
         advance(&mut sim, k as f64 * 0.05)?;
-        let pressures = sim.pressures();
-        let at = |x: DVec3| pressure_at(&sim, &pressures, &kernel, scene.gravity, x);
+        let at = |x: DVec3| pressure_at(&sim, &kernel, scene.gravity, x);
         top.push(probes.iter().map(|&x| at(x)).sum::<f64>() / probes.len() as f64);
         beside.push(probes.iter().map(|&x| at(x - DVec3::X * 0.1)).sum::<f64>() / 35.0);
     }
@@ -159,7 +167,11 @@ fn funnel(scene: &Scene) -> anyhow::Result<String> {
     let up = -scene.gravity.normalize();
     let g = scene.gravity.length();
     let p = sim.particles();
-    let top = p.position.iter().map(|x| x.dot(up)).fold(f64::MIN, f64::max);
+    let top = p
+        .position
+        .iter()
+        .map(|x| x.dot(up))
+        .fold(f64::MIN, f64::max);
     let v0 = sim.max_speed() as f64;
     let (mut worst, mut at, mut fastest) = (0.0f64, 0.0, 0.0f64);
     for k in 1..=60 {
@@ -213,15 +225,24 @@ fn main() -> anyhow::Result<()> {
         let figures = match check.as_str() {
             "hydrostatic" => {
                 let mut set = args.overrides.clone();
-                set.push(format!("frames={}", (args.settle / 0.05).round() as u32 + 1));
-                hydrostatic(&load(&args.scenes.join("hydrostatic.toml"), &set)?, args.settle)?
+                set.push(format!(
+                    "frames={}",
+                    (args.settle / 0.05).round() as u32 + 1
+                ));
+                hydrostatic(
+                    &load(&args.scenes.join("hydrostatic.toml"), &set)?,
+                    args.settle,
+                )?
             }
-            "box" => submerged_box(&load(&args.data.join("submerged_box.toml"), &args.overrides)?)?,
+            "box" => submerged_box(&load(
+                &args.data.join("submerged_box.toml"),
+                &args.overrides,
+            )?)?,
             "funnel" => funnel(&load(&args.scenes.join("funnel.toml"), &args.overrides)?)?,
             "martin-moyce" => martin_moyce(&args)?,
-            other => anyhow::bail!(
-                "unknown check {other:?}: use hydrostatic, box, funnel, martin-moyce"
-            ),
+            other => {
+                anyhow::bail!("unknown check {other:?}: use hydrostatic, box, funnel, martin-moyce")
+            }
         };
         eprintln!("{figures} ({:.0} s)", started.elapsed().as_secs_f64());
         write!(row, "{figures}; ")?;
