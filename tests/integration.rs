@@ -14,6 +14,7 @@ mod integration {
     mod probes;
     mod ranks;
     mod readers;
+    mod resumed;
     mod solids;
     mod sources;
     mod sparse;

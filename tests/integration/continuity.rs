@@ -3,9 +3,10 @@
 //! compression, the diffusion smoothing a density bump, a start at rest
 //! density, and a run resumed from a checkpoint continuing bit for bit.
 
+use super::resumed::{assert_same_files, without_last_frame_resumed};
 use glam::DVec3;
 use sparsph::kernel::{Kernel, WendlandKernel};
-use sparsph::run::{RunSettings, frame_file_name, resume, run};
+use sparsph::run::{RunSettings, frame_file_name, run};
 use sparsph::{Scene, Simulation};
 
 /// A cube of 16^3 particles at rest density in zero gravity, far from the
@@ -144,16 +145,10 @@ fn a_continuity_run_with_an_emitter_and_a_solid_resumes_to_identical_frames() {
         ..RunSettings::default()
     };
     run(&scene, whole.path(), &settings, |_, _| {}).unwrap();
-    let part = tempfile::tempdir().unwrap();
-    for entry in std::fs::read_dir(whole.path()).unwrap() {
-        let name = entry.unwrap().file_name().into_string().unwrap();
-        if !name.contains("0003") {
-            std::fs::copy(whole.path().join(&name), part.path().join(&name)).unwrap();
-        }
-    }
-    resume(part.path(), None, None, |_, _| {}).unwrap();
-    let name = frame_file_name(&scene.name, 3);
-    let a = std::fs::read(whole.path().join(&name)).unwrap();
-    let b = std::fs::read(part.path().join(&name)).unwrap();
-    assert!(a == b, "{name} differs after the resume");
+    let part = without_last_frame_resumed(whole.path(), 3);
+    assert_same_files(
+        whole.path(),
+        part.path(),
+        &[frame_file_name(&scene.name, 3)],
+    );
 }

@@ -3,15 +3,14 @@
 //! on a submerged box with its weight, flowing fluid never enters a solid,
 //! a mesh sphere acts as the analytic sphere, and bad solids are refused.
 
+use super::resumed::{assert_same_files, without_last_frame_resumed};
 use glam::DVec3;
 use sparsph::Simulation;
 use sparsph::geometry::Shape;
 use sparsph::io::series::Series;
 use sparsph::kernel::{Kernel, WendlandKernel};
 use sparsph::measure::{face_pressure, pressure_at};
-use sparsph::run::{
-    RunSettings, frame_file_name, moving_solids_file_name, resume, run, solids_file_name,
-};
+use sparsph::run::{RunSettings, frame_file_name, moving_solids_file_name, run, solids_file_name};
 use sparsph::scene::Scene;
 
 fn scene(text: &str) -> Scene {
@@ -514,23 +513,13 @@ fn a_run_with_a_moving_solid_writes_it_each_frame_and_resumes_to_identical_frame
         assert_eq!(parts, &[moving_solids_file_name("moving", k as u32)]);
     }
     // Frames 0-2 and the checkpoint of frame 2, then the resumed rest.
-    let part = tempfile::tempdir().unwrap();
-    for entry in std::fs::read_dir(whole.path()).unwrap() {
-        let name = entry.unwrap().file_name().into_string().unwrap();
-        if !name.contains("0003") {
-            std::fs::copy(whole.path().join(&name), part.path().join(&name)).unwrap();
-        }
-    }
-    resume(part.path(), None, None, |_, _| {}).unwrap();
-    for name in [
+    let part = without_last_frame_resumed(whole.path(), 3);
+    let names = [
         frame_file_name("moving", 3),
         moving_solids_file_name("moving", 3),
         "moving.pvd".to_string(),
-    ] {
-        let a = std::fs::read(whole.path().join(&name)).unwrap();
-        let b = std::fs::read(part.path().join(&name)).unwrap();
-        assert!(a == b, "{name} differs after the resume");
-    }
+    ];
+    assert_same_files(whole.path(), part.path(), &names);
 }
 
 #[test]

@@ -3,10 +3,11 @@
 //! ballistic parabola, ids stay unique, a resumed run is byte-identical,
 //! and bad emitters are refused.
 
+use super::resumed::{assert_same_files, without_last_frame_resumed};
 use glam::DVec3;
 use sparsph::Simulation;
 use sparsph::io::vtk::read_vtu;
-use sparsph::run::{RunSettings, frame_file_name, resume, run};
+use sparsph::run::{RunSettings, frame_file_name, run};
 use sparsph::scene::Scene;
 
 fn scene(text: &str) -> Scene {
@@ -143,18 +144,8 @@ fn a_run_with_an_emitter_counts_it_in_every_frame_and_resumes_to_identical_frame
         .find(|(k, _)| k == "emitted_particles")
         .map(|(_, v)| *v);
     assert_eq!(emitted, Some(summary.emitted as f64));
-    let part = tempfile::tempdir().unwrap();
-    for entry in std::fs::read_dir(whole.path()).unwrap() {
-        let name = entry.unwrap().file_name().into_string().unwrap();
-        if !name.contains("0005") {
-            std::fs::copy(whole.path().join(&name), part.path().join(&name)).unwrap();
-        }
-    }
-    resume(part.path(), None, None, |_, _| {}).unwrap();
-    let name = frame_file_name("jet", 5);
-    let a = std::fs::read(whole.path().join(&name)).unwrap();
-    let b = std::fs::read(part.path().join(&name)).unwrap();
-    assert!(a == b, "{name} differs after the resume");
+    let part = without_last_frame_resumed(whole.path(), 5);
+    assert_same_files(whole.path(), part.path(), &[frame_file_name("jet", 5)]);
 }
 
 /// The message `Scene::parse` refuses `text` with.
