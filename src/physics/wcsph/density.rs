@@ -67,7 +67,7 @@ pub struct Continuity<'a, K: Kernel> {
 impl<K: Kernel> Continuity<'_, K> {
     /// `rho^H_j - rho^H_i` (kg/m^3) for `d = x_i - x_j`: how much denser the
     /// Tait equation of state makes a fluid at rest under gravity at `x_j`
-    /// than at `x_i` (Fourtakas et al. 2019, eq. 17),
+    /// than at `x_i` (Fourtakas et al. 2019),
     /// `rho0 ((1 + 7 y)^(1/7) - 1)` with `y = g . (x_j - x_i) / c0^2`, here
     /// `rho0 (y - 3 y^2)`, its expansion to second order: `y` is below 10^-3
     /// on every shipped scene, so the third order's `13 y^3` is below 10^-8.
@@ -80,7 +80,7 @@ impl<K: Kernel> Continuity<'_, K> {
 
 /// Writes `d rho_i / dt` (kg/m^3/s) of every particle into `out`, the
 /// continuity equation with the diffusive term of Fourtakas et al. (2019,
-/// Comput. Fluids 190:346, eqs. 14-17), as DualSPHysics ships it:
+/// Comput. Fluids 190:346), as DualSPHysics ships it:
 ///
 /// `d rho_i/dt = sum_j m (v_i - v_j) . grad_i W_ij
 ///             + 2 delta h c0 sum_j (rho_j - rho_i - rho^H_ji) (x_j - x_i) . grad_i W_ij / r_ij^2 m / rho_j`
@@ -92,7 +92,7 @@ impl<K: Kernel> Continuity<'_, K> {
 /// density `rho_j - rho_i` less its hydrostatic part `rho^H_ji`, so that a
 /// fluid at rest under gravity keeps its density gradient) runs over the
 /// fluid alone: images and boundary samples carry no density of their own
-/// to diffuse (Fourtakas et al. 2019 sec. 3.2). `(x_j - x_i) . grad_i W_ij
+/// to diffuse, as DualSPHysics applies the term. `(x_j - x_i) . grad_i W_ij
 /// / r^2 = -g(r)` for `grad_i W_ij = g(r) (x_i - x_j)`.
 pub fn rate<K: Kernel>(
     neighbors: &NeighborLists,
